@@ -1,0 +1,331 @@
+"""Dynamic programming: exact value functions and all optimal inputs for every horizon.
+
+For a system, a horizon ``N`` and a discount ``w`` (see
+:mod:`finite_empc.discount`), :func:`solve` computes for every ``n = 1..N``
+and every state the optimal value (eq. (valuefct))
+
+    V_n(x) = min_{u in U^n(x)} sum_{k=0}^{n-1} w_n(k) l(x_u(k, x), u(k)),
+
+``inf`` where no feasible input sequence of length ``n`` exists. For the
+linear discount the sweep is Lemma 'Dynamic programming principle' (eq. (dpp)),
+``V_n(x) = min_u l(x, u) + (n-1)/n V_{n-1}(f(x, u))``, run on ``W_n = n V_n``.
+
+**Renormalisation.** Each backward step subtracts its least finite value, a
+per-step offset ``delta_n``, and keeps the running offset ``s_n`` for
+reporting: stored tables hold ``U_n = G_n - s_n``. So ``N V_N``, which grows
+like ``N^2 l*/2`` for the linear discount, never enters a subtraction, and
+``N = 10^4`` stays accurate in float mode. :meth:`Solution.values` adds the
+offset back; :meth:`Solution.relative_values` and :meth:`Solution.offset` give
+the two parts. In exact mode the same code runs on ``Fraction`` s.
+
+**Ties.** A transition is optimal at stage ``(n, k)`` when its candidate value
+``a l(x, u) + c U(f(x, u))`` ties with the least one of its state under the
+system's :class:`~finite_empc.arithmetic.Arithmetic` (exact equality, or the
+float tolerance ``atol + rtol |m|`` applied to the renormalised values). Where
+one must be picked, the first-listed transition is (see
+:mod:`finite_empc.system`).
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from .arithmetic import isfinite
+from .discount import Discount, as_discount, check_horizon
+from .system import FiniteSystem
+
+__all__ = ["solve", "Solution", "cost", "trajectory", "bellman_step"]
+
+
+# ----------------------------------------------------------------- kernels
+def row_min(system: FiniteSystem, cand: np.ndarray) -> np.ndarray:
+    """Least value per state of a per-transition array (``inf`` for dead ends)."""
+    out = system.arithmetic.full_inf(system.n_states)
+    nonempty = np.flatnonzero(np.diff(system.indptr) > 0)
+    if len(nonempty):
+        out[nonempty] = np.minimum.reduceat(cand, system.indptr[nonempty])
+    return out
+
+
+def candidates(system: FiniteSystem, a, c, prev: np.ndarray) -> np.ndarray:
+    """Per-transition candidate values ``a l(x, u) + c prev(f(x, u))``."""
+    nxt = np.take(prev, system.heads)
+    if c != 1:
+        nxt = nxt * c
+    if a == 1:
+        return nxt + system.costs
+    return nxt + system.costs * a
+
+
+def bellman_step(system: FiniteSystem, a, c, prev: np.ndarray):
+    """One renormalised backward step.
+
+    Returns ``(U, delta)``: ``U = min_u [a l + c prev(f)] - delta`` per state,
+    with ``delta`` the least finite value (0 if none), so that ``min U = 0``.
+    """
+    best = row_min(system, candidates(system, a, c, prev))
+    finite = isfinite(best)
+    delta = best[finite].min() if finite.any() else system.arithmetic.zeros(1)[0]
+    return best - delta, delta
+
+
+def _backward(system: FiniteSystem, coefs):
+    """Run backward steps with coefficients ``coefs[j-1] = (a_j, c_j)``.
+
+    Returns tables ``U[0..J]`` and offsets ``s[0..J]`` with ``G_j = U_j + s_j``.
+    """
+    arith = system.arithmetic
+    U = [arith.zeros(system.n_states)]
+    s = [arith.zeros(1)[0]]
+    for a, c in coefs:
+        table, delta = bellman_step(system, a, c, U[-1])
+        U.append(table)
+        s.append(c * s[-1] + delta)
+    return U, s
+
+
+# ----------------------------------------------------------------- result
+class Solution:
+    """Value functions and optimal moves of every horizon ``1..N``; see :func:`solve`.
+
+    Attributes
+    ----------
+    system : FiniteSystem
+    horizon : int
+        The largest horizon ``N`` solved.
+    discount : Discount
+    """
+
+    def __init__(self, system: FiniteSystem, horizon: int, discount: Discount):
+        self.system = system
+        self.horizon = horizon
+        self.discount = discount
+        arith = system.arithmetic
+        if discount.recursive:
+            coefs = [discount.recursion(n, arith) for n in range(1, horizon + 1)]
+            self._coefs = [(a, c) for a, c, _ in coefs]
+            self._d = [None] + [d for *_, d in coefs]
+            self._U, self._s = _backward(system, self._coefs)
+        else:
+            self._passes = OrderedDict()
+            self._U = [arith.zeros(system.n_states)]
+            self._s = [arith.zeros(1)[0]]
+            self._d = [None]
+            for n in range(1, horizon + 1):
+                U, s = self._pass(n)
+                self._U.append(U[-1])
+                self._s.append(s[-1])
+                self._d.append(1)
+
+    # custom discounts: the backward pass of horizon n, steps j = 1..n use w_n(n - j)
+    def _pass(self, n):
+        if n not in self._passes:
+            arith = self.system.arithmetic
+            one = 1 if arith.exact else 1.0
+            coefs = [(self.discount.weight(n, n - j, arith), one) for j in range(1, n + 1)]
+            self._passes[n] = (coefs, *_backward(self.system, coefs))
+            while len(self._passes) > 4:
+                self._passes.popitem(last=False)
+        coefs, U, s = self._passes[n]
+        return U, s
+
+    def _check_n(self, n) -> int:
+        n = check_horizon(n)
+        if n > self.horizon:
+            raise ValueError(f"horizon n={n} exceeds the solved horizon N={self.horizon}; solve with a larger horizon")
+        return n
+
+    def stage(self, n: int, k: int = 0):
+        """``(a, c, prev)`` of the decision at step ``k`` of the horizon-``n`` problem.
+
+        The optimal inputs at that step minimise ``a l(x, u) + c prev(f(x, u))``.
+        """
+        n = self._check_n(n)
+        if not 0 <= k < n:
+            raise ValueError(f"step k={k} is outside 0..{n - 1} of horizon n={n}")
+        if self.discount.recursive:
+            a, c = self._coefs[n - k - 1]
+            return a, c, self._U[n - k - 1]
+        U, _ = self._pass(n)
+        coefs = self._passes[n][0]
+        a, c = coefs[n - k - 1]
+        return a, c, U[n - k - 1]
+
+    # ---------------------------------------------------------- values
+    def values(self, n: int) -> np.ndarray:
+        """``V_n`` over all states (``inf`` where infeasible), in state order."""
+        n = self._check_n(n)
+        arith = self.system.arithmetic
+        return arith.output_array((self._U[n] + self._s[n]) / self._d[n])
+
+    def value(self, x, n: int):
+        """``V_n(x)``: ``Fraction`` in exact mode, float otherwise; ``inf`` if infeasible."""
+        n = self._check_n(n)
+        i = self.system.index(x)
+        return self.system.arithmetic.output((self._U[n][i] + self._s[n]) / self._d[n])
+
+    def relative_values(self, n: int) -> np.ndarray:
+        """``V_n - offset(n)``: the renormalised value function (least finite entry 0)."""
+        n = self._check_n(n)
+        return self.system.arithmetic.output_array(self._U[n] / self._d[n])
+
+    def offset(self, n: int):
+        """The offset ``s_n / d_n`` with ``V_n = relative_values(n) + offset(n)``."""
+        n = self._check_n(n)
+        return self.system.arithmetic.output(self._s[n] / self._d[n])
+
+    # ---------------------------------------------------------- optimal moves
+    def optimal_mask(self, n: int, k: int = 0) -> np.ndarray:
+        """Boolean per CSR position: is the transition optimal at step ``k`` of horizon ``n``?"""
+        a, c, prev = self.stage(n, k)
+        system = self.system
+        cand = candidates(system, a, c, prev)
+        best = row_min(system, cand)
+        return system.arithmetic.is_tied(cand, np.repeat(best, np.diff(system.indptr)))
+
+    def policy(self, n: int, k: int = 0) -> np.ndarray:
+        """Per state, the CSR position of the first-listed optimal transition (``-1`` if infeasible)."""
+        mask = self.optimal_mask(n, k)
+        pos = np.flatnonzero(mask)
+        indptr = self.system.indptr
+        j = np.searchsorted(pos, indptr[:-1])
+        out = np.full(self.system.n_states, -1, dtype=np.intp)
+        ok = j < len(pos)
+        ok[ok] = pos[j[ok]] < indptr[1:][ok]
+        out[ok] = pos[j[ok]]
+        return out
+
+    def _optimal_positions(self, i: int, n: int, k: int = 0) -> np.ndarray:
+        a, c, prev = self.stage(n, k)
+        system = self.system
+        lo, hi = system.indptr[i], system.indptr[i + 1]
+        if lo == hi:
+            return np.empty(0, dtype=np.intp)
+        cand = np.take(prev, system.heads[lo:hi]) * c + system.costs[lo:hi] * a
+        best = cand.min()
+        return lo + np.flatnonzero(system.arithmetic.is_tied(cand, np.repeat(best, hi - lo)))
+
+    def first_inputs(self, x, n: int) -> frozenset:
+        """All optimal first inputs ``u_{n,x}(0)`` (empty if ``V_n(x)`` is infinite)."""
+        n = self._check_n(n)
+        pos = self._optimal_positions(self.system.index(x), n)
+        return frozenset(self.system.inputs[p] for p in pos)
+
+    def open_loop(self, x, n: int):
+        """One optimal open-loop trajectory of horizon ``n`` from ``x`` (first-listed rule).
+
+        Returns
+        -------
+        states : tuple
+            ``n + 1`` states ``x_u(0, x), ..., x_u(n, x)``.
+        inputs : tuple
+            ``n`` inputs.
+
+        Raises
+        ------
+        ValueError
+            If no feasible input sequence of length ``n`` starts at ``x``.
+        """
+        n = self._check_n(n)
+        system = self.system
+        i = system.index(x)
+        states, inputs = [system.states[i]], []
+        for k in range(n):
+            pos = self._optimal_positions(i, n, k)
+            if len(pos) == 0:
+                raise ValueError(f"horizon n={n} is infeasible from state {x!r} (no feasible input at step {k}, state {system.states[i]!r})")
+            p = pos[0]
+            inputs.append(system.inputs[p])
+            i = int(system.heads[p])
+            states.append(system.states[i])
+        return tuple(states), tuple(inputs)
+
+    def __repr__(self):
+        return f"<Solution: {self.discount.name}, horizons 1..{self.horizon}, {self.system!r}>"
+
+
+def solve(system: FiniteSystem, horizon: int, discount="linear") -> Solution:
+    """Optimal values and moves for every horizon ``n = 1..horizon``.
+
+    Parameters
+    ----------
+    system : FiniteSystem
+    horizon : int
+        Largest horizon ``N >= 1``.
+    discount : {"linear", "undiscounted"}, Discount or callable
+        ``w_n(k)``; see :mod:`finite_empc.discount`.
+
+    Returns
+    -------
+    Solution
+        With ``value(x, n)``, ``values(n)``, ``first_inputs(x, n)``,
+        ``open_loop(x, n)``, ``policy(n)``, ``optimal_mask(n)``.
+
+    Notes
+    -----
+    A recursive discount costs one vectorised backward step per horizon
+    (``O(N E)`` time, ``O(N S)`` memory for the stored tables); a general
+    callable costs ``n`` steps per horizon ``n``.
+
+    Examples
+    --------
+    >>> from finite_empc.models import motivating_example
+    >>> sol = solve(motivating_example(), horizon=3, discount="undiscounted")
+    >>> sol.value(-1, 3), sorted(sol.first_inputs(-1, 3))
+    (Fraction(2, 1), [-1])
+    """
+    if not isinstance(system, FiniteSystem):
+        raise TypeError(f"system: expected a FiniteSystem, got {type(system).__name__}")
+    return Solution(system, check_horizon(horizon), as_discount(discount))
+
+
+# ----------------------------------------------------------------- costs of given inputs
+def trajectory(system: FiniteSystem, x0, inputs):
+    """States and stage costs of applying ``inputs`` from ``x0``.
+
+    Returns ``(states, costs)`` with ``len(inputs) + 1`` states.
+
+    Raises
+    ------
+    ValueError
+        If an input is infeasible at the state reached (naming step and state).
+    """
+    i = system.index(x0)
+    states, costs = [system.states[i]], []
+    for k, u in enumerate(inputs):
+        try:
+            p = system.position_of(system.states[i], u)
+        except ValueError as err:
+            raise ValueError(f"step {k}: {err}") from None
+        costs.append(system.arithmetic.output(system.costs[p]))
+        i = int(system.heads[p])
+        states.append(system.states[i])
+    return tuple(states), tuple(costs)
+
+
+def cost(system: FiniteSystem, x0, inputs, discount="linear", horizon: int | None = None):
+    """Discounted cost ``J_T^{w_N}(x0, u) = sum_{k<T} w_N(k) l(x_u(k), u(k))`` (eq. (costfct)).
+
+    ``T = len(inputs)``; ``horizon`` is ``N >= T`` (default ``T``).
+
+    Examples
+    --------
+    >>> from finite_empc.models import motivating_example
+    >>> cost(motivating_example(), -1, [0, 1, 0])  # 1 + (2/3) 0 + (1/3) (3/2)
+    Fraction(3, 2)
+    """
+    inputs = list(inputs)
+    T = len(inputs)
+    N = T if horizon is None else check_horizon(horizon)
+    if N < T:
+        raise ValueError(f"horizon={N} is shorter than the {T} inputs given")
+    d = as_discount(discount)
+    _, stage_costs = trajectory(system, x0, inputs)
+    arith = system.arithmetic
+    total = arith.zeros(1)[0]
+    for k, c in enumerate(stage_costs):
+        total = total + d.weight(N, k, arith) * c
+    return arith.output(total)
