@@ -1,44 +1,128 @@
 """Command line: ``finite-empc`` (also ``python -m finite_empc``).
 
-Subcommands so far:
+Subcommands:
 
-* ``demo``: the motivating example, Fig. 'fig_motiv_exmp' reproduced exactly
-  next to the paper's printed numbers, and what the MPC feedback does.
+* ``paper --out DIR [--quick | --fine]``: reproduce the paper's figures
+  (data as CSV, PNGs with the ``plot`` extra, and ``REPORT.md``).
+* ``demo``: the motivating example, exactly, on the terminal.
+* ``orbit FILE``: the optimal periodic orbit, storage function and margin.
+* ``solve FILE --horizon N [--discount D] [--x0 X]``: value functions.
+* ``closed-loop FILE --x0 X --horizon N [--scheme S] [--apply P] [--steps T]``.
+
+``FILE`` is a CSV or JSON list of transitions ``state,input,next_state,cost``
+(see :mod:`finite_empc.io`). ``--json`` prints machine-readable output. Errors
+go to stderr with exit status 2; nothing is printed before a command has
+finished computing.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
+from fractions import Fraction
 
 __all__ = ["main"]
 
 
+class CLIError(Exception):
+    """An error to report on stderr with exit status 2."""
+
+
+# ------------------------------------------------------------------ helpers
+def _num(v):
+    """A number for JSON: Fraction as 'p/q' string (ints as int), floats as float, inf as 'inf'."""
+    if isinstance(v, Fraction):
+        return v.numerator if v.denominator == 1 else f"{v.numerator}/{v.denominator}"
+    if isinstance(v, float) and math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    if isinstance(v, (int, float)):
+        return v
+    return str(v)
+
+
+def _label(v):
+    return list(v) if isinstance(v, tuple) else v if isinstance(v, (int, float, str)) else str(v)
+
+
+def _show(v) -> str:
+    if isinstance(v, Fraction):
+        return str(v) if v.denominator == 1 else f"{v} (= {float(v):.10g})"
+    if isinstance(v, float):
+        return f"{v:.10g}"
+    return str(v)
+
+
+def _load(args):
+    from .io import load_system
+
+    exact = True if args.exact else (False if args.float else None)
+    return load_system(args.file, exact=exact)
+
+
+def _state(system, text):
+    from .io import parse_label
+
+    x = parse_label(text)
+    if x not in system:
+        shown = ", ".join(map(repr, system.states[:10]))
+        raise CLIError(f"--x0 {text!r} is not a state of the system (states: {shown}{', ...' if system.n_states > 10 else ''})")
+    return x
+
+
+def _discount(text):
+    from . import discount as d
+
+    if text in ("linear", "undiscounted"):
+        return text
+    if text.startswith("exponential:"):
+        from .io import parse_cost
+
+        try:
+            b = parse_cost(text.split(":", 1)[1], exact=True)
+            return d.exponential(b)
+        except (ValueError, TypeError) as err:
+            raise CLIError(f"--discount {text!r}: {err}") from None
+    raise CLIError(f"--discount {text!r}: expected linear, undiscounted or exponential:B (e.g. exponential:9/10)")
+
+
+def _emit(args, data: dict, lines: list[str]):
+    if args.json:
+        sys.stdout.write(json.dumps(data, indent=2) + "\n")
+    else:
+        sys.stdout.write("\n".join(lines) + "\n")
+
+
+# ------------------------------------------------------------------ commands
 def _demo(args) -> int:
     from .dp import solve
     from .models import motivating_example
     from .paper import motivating_comparison
 
     rows = motivating_comparison(range(1, args.horizon + 1))
-    out = sys.stdout
-    out.write("Motivating example (Mueller and Gruene's Example 4, eps = 1/2), x0 = -1\n")
-    out.write("J_N(x0,u1) - J_N(x0,u2): u1 goes to the orbit at once, u2 waits one step (negative: u1 better)\n\n")
-    out.write(f"{'N':>3}  {'linear (exact)':>16} {'paper':>19}  {'undiscounted':>13} {'paper':>7}\n")
+    lines = ["Motivating example (Mueller and Gruene's Example 4, eps = 1/2), x0 = -1",
+             "J_N(x0,u1) - J_N(x0,u2): u1 goes to the orbit at once, u2 waits one step (negative: u1 better)", "",
+             f"{'N':>3}  {'linear (exact)':>16} {'paper':>19}  {'undiscounted':>13} {'paper':>7}"]
     worst = 0.0
     for r in rows:
         pl = "" if r.paper_linear is None else f"{r.paper_linear:.15g}"
         pu = "" if r.paper_undiscounted is None else f"{r.paper_undiscounted:g}"
         if r.paper_linear is not None:
             worst = max(worst, abs(float(r.linear) - r.paper_linear), abs(float(r.undiscounted) - r.paper_undiscounted))
-        out.write(f"{r.N:>3}  {str(r.linear):>16} {pl:>19}  {str(r.undiscounted):>13} {pu:>7}\n")
-    out.write(f"\nlargest deviation from the paper's printed numbers: {worst:.2e}\n")
+        lines.append(f"{r.N:>3}  {str(r.linear):>16} {pl:>19}  {str(r.undiscounted):>13} {pu:>7}")
+    lines.append(f"\nlargest deviation from the paper's printed numbers: {worst:.2e}")
     system = motivating_example()
     lin = solve(system, args.horizon, "linear")
     und = solve(system, args.horizon, "undiscounted")
     go_lin = [n for n in range(1, args.horizon + 1) if 0 in lin.first_inputs(-1, n)]
     go_und = [n for n in range(1, args.horizon + 1) if und.first_inputs(-1, n) == {0}]
-    out.write(f"linear discount: u = 0 (go to the orbit) is optimal at x0 = -1 for N in {_ranges(go_lin)}\n")
-    out.write(f"undiscounted:    u = 0 is the unique optimal first input for N in {_ranges(go_und)}\n")
+    lines.append(f"linear discount: u = 0 (go to the orbit) is optimal at x0 = -1 for N in {_ranges(go_lin)}")
+    lines.append(f"undiscounted:    u = 0 is the unique optimal first input for N in {_ranges(go_und)}")
+    data = {"rows": [{"N": r.N, "linear": _num(r.linear), "undiscounted": _num(r.undiscounted),
+                      "paper_linear": r.paper_linear, "paper_undiscounted": r.paper_undiscounted} for r in rows],
+            "max_deviation_from_paper": worst}
+    _emit(args, data, lines)
     return 0
 
 
@@ -49,16 +133,156 @@ def _ranges(ns) -> str:
     return "{" + ", ".join(map(str, ns)) + "}"
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="finite-empc", description=__doc__.split("\n\n")[0])
+def _solve(args) -> int:
+    from .dp import solve
+
+    system = _load(args)
+    sol = solve(system, args.horizon, _discount(args.discount))
+    N = args.horizon
+    data = {"discount": args.discount, "horizon": N, "exact": system.exact}
+    lines = [f"{system!r}, discount {args.discount}, horizon {N}"]
+    if args.x0 is not None:
+        x0 = _state(system, args.x0)
+        rows = [(n, sol.value(x0, n), sorted(sol.first_inputs(x0, n), key=repr)) for n in range(1, N + 1)]
+        data["x0"] = _label(x0)
+        data["values"] = [{"n": n, "value": _num(v), "first_inputs": [_label(u) for u in us]} for n, v, us in rows]
+        lines += ["", f"{'n':>4}  {'V_n(x0)':>24}  optimal first inputs"]
+        lines += [f"{n:>4}  {_show(v):>24}  {', '.join(map(repr, us)) or '(infeasible)'}" for n, v, us in rows]
+        if math.isfinite(rows[-1][1]):
+            states, inputs = sol.open_loop(x0, N)
+            data["open_loop"] = {"states": [_label(s) for s in states], "inputs": [_label(u) for u in inputs]}
+            lines += ["", f"an optimal open loop (first-listed rule): states {list(states)}", f"  inputs {list(inputs)}"]
+    else:
+        vals = sol.values(N)
+        data["values"] = [{"state": _label(x), "value": _num(v),
+                           "first_inputs": [_label(u) for u in sorted(sol.first_inputs(x, N), key=repr)]}
+                          for x, v in zip(system.states, vals)]
+        lines += ["", f"{'state':>10}  {'V_N(x)':>24}  optimal first inputs"]
+        lines += [f"{d['state']!r:>10}  {_show(v):>24}  {', '.join(map(repr, d['first_inputs'])) or '(infeasible)'}"
+                  for d, v in zip(data["values"], vals)]
+    _emit(args, data, lines)
+    return 0
+
+
+def _orbit(args) -> int:
+    from .dissipativity import storage_function
+    from .orbits import optimal_orbit
+
+    system = _load(args)
+    orbit = optimal_orbit(system)
+    cert = storage_function(system, orbit)
+    data = {"mean_cost": _num(orbit.mean_cost), "period": orbit.period, "minimal": orbit.minimal,
+            "unique": getattr(orbit, "unique", None),
+            "states": [_label(s) for s in orbit.states], "inputs": [_label(u) for u in orbit.inputs],
+            "margin": _num(cert.margin), "bar_lambda": _num(cert.bar_lambda),
+            "storage": [{"state": _label(x), "value": _num(v)} for x, v in cert.storage.items()]}
+    lines = [f"{system!r}",
+             f"optimal orbit: l* = {_show(orbit.mean_cost)}, p* = {orbit.period}, minimal: {orbit.minimal}",
+             f"  states {list(orbit.states)}", f"  inputs {list(orbit.inputs)}",
+             f"strict-dissipativity margin (largest over storage functions): {_show(cert.margin)}"
+             + ("  -> strictly dissipative" if cert.margin > 0 else "  -> NOT strictly dissipative w.r.t. this orbit"),
+             f"bar_lambda = max |lambda| = {_show(cert.bar_lambda)}", "storage lambda:"]
+    lines += [f"  {x!r:>10}: {_show(v)}" for x, v in cert.storage.items()]
+    _emit(args, data, lines)
+    return 0
+
+
+def _closed_loop(args) -> int:
+    from .closed_loop import closed_loop
+    from .orbits import optimal_orbit
+
+    system = _load(args)
+    x0 = _state(system, args.x0)
+    scheme = args.scheme
+    discount = {"linear": "linear", "undiscounted": "undiscounted", "pstep": "undiscounted"}[scheme]
+    apply = args.apply
+    if scheme == "pstep" and apply is None:
+        apply = optimal_orbit(system).period
+    apply = 1 if apply is None else apply
+    if apply < 1 or apply > args.horizon:
+        raise CLIError(f"--apply {apply}: expected 1 <= P <= horizon ({args.horizon})")
+    loop = closed_loop(system, x0, horizon=args.horizon, discount=discount, steps=args.steps, apply=apply)
+    data = {"scheme": scheme, "discount": discount, "apply": apply, "horizon": args.horizon, "x0": _label(x0),
+            "states": [_label(s) for s in loop.states], "inputs": [_label(u) for u in loop.inputs],
+            "costs": [_num(c) for c in loop.costs], "average_cost": _num(loop.average_cost),
+            "transient_length": loop.transient_length, "period": loop.period}
+    lines = [f"{system!r}", f"scheme {scheme} (discount {discount}, apply {apply}), horizon {args.horizon}, x0 = {x0!r}",
+             f"states: {list(loop.states)}", f"inputs: {list(loop.inputs)}",
+             f"limit cycle after {loop.transient_length} steps, period {loop.period}",
+             f"asymptotic average cost J_av = {_show(loop.average_cost)}"]
+    _emit(args, data, lines)
+    return 0
+
+
+def _paper(args) -> int:
+    from .paper import reproduce
+
+    quality = "quick" if args.quick else "fine" if args.fine else "default"
+    reproduce(args.out, quality=quality, log=sys.stderr)
+    return 0
+
+
+# ------------------------------------------------------------------ main
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="finite-empc", description="Exact economic MPC on finite systems "
+                                     "(Schwenkel et al., linearly discounted economic MPC).")
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="the motivating example, exactly")
-    demo.add_argument("--horizon", type=int, default=50, help="largest prediction horizon N (default 50)")
-    demo.set_defaults(run=_demo)
+
+    def with_file(p):
+        p.add_argument("file", help="CSV or JSON list of transitions state,input,next_state,cost")
+        mode = p.add_mutually_exclusive_group()
+        mode.add_argument("--exact", action="store_true", help="read decimals as exact fractions")
+        mode.add_argument("--float", action="store_true", help="float64 arithmetic")
+        p.add_argument("--json", action="store_true", help="machine-readable output")
+
+    p = sub.add_parser("paper", help="reproduce the paper's figures into --out")
+    p.add_argument("--out", required=True, help="output folder")
+    q = p.add_mutually_exclusive_group()
+    q.add_argument("--quick", action="store_true", help="coarse grids, under a minute (smoke tests, CI)")
+    q.add_argument("--fine", action="store_true", help="finer grids, closer to the paper, longer")
+    p.set_defaults(run=_paper)
+
+    p = sub.add_parser("demo", help="the motivating example, exactly")
+    p.add_argument("--horizon", type=int, default=50, help="largest prediction horizon N (default 50)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(run=_demo)
+
+    p = sub.add_parser("orbit", help="optimal periodic orbit and dissipativity certificate")
+    with_file(p)
+    p.set_defaults(run=_orbit)
+
+    p = sub.add_parser("solve", help="value functions for horizons 1..N")
+    with_file(p)
+    p.add_argument("--horizon", type=int, required=True)
+    p.add_argument("--discount", default="linear", help="linear (default), undiscounted or exponential:B")
+    p.add_argument("--x0", help="initial state (default: all states at horizon N)")
+    p.set_defaults(run=_solve)
+
+    p = sub.add_parser("closed-loop", help="simulate an MPC closed loop")
+    with_file(p)
+    p.add_argument("--x0", required=True)
+    p.add_argument("--horizon", type=int, required=True)
+    p.add_argument("--scheme", choices=["linear", "undiscounted", "pstep"], default="linear")
+    p.add_argument("--apply", type=int, default=None, help="inputs applied per solve (pstep default: p*)")
+    p.add_argument("--steps", type=int, default=30)
+    p.set_defaults(run=_closed_loop)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = _parser()
     args = parser.parse_args(argv)
-    if getattr(args, "horizon", 1) < 1:
-        parser.error("--horizon must be >= 1")
-    return args.run(args)
+    for name in ("horizon", "steps"):
+        if getattr(args, name, 1) is not None and getattr(args, name, 1) < 1:
+            parser.error(f"--{name} must be >= 1")
+    try:
+        return args.run(args)
+    except CLIError as err:
+        sys.stderr.write(f"finite-empc: error: {err}\n")
+        return 2
+    except (ValueError, TypeError, OSError) as err:
+        sys.stderr.write(f"finite-empc: error: {err}\n")
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover
