@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
@@ -41,23 +42,46 @@ __all__ = ["solve", "Solution", "cost", "trajectory", "bellman_step"]
 
 
 # ----------------------------------------------------------------- kernels
+#: Transitions per block of :func:`bellman_step` (rows are never split): the
+#: candidate temporaries of a block stay in cache instead of streaming through memory.
+BLOCK = 1 << 16
+
+
+def _relax(heads: np.ndarray, costs: np.ndarray, a, prev: np.ndarray, out=None, work=None) -> np.ndarray:
+    """``a costs + prev[heads]`` (``prev`` already scaled), optionally into scratch ``out``/``work``."""
+    # heads are validated at construction; mode="clip" skips numpy's buffered bounds check
+    nxt = np.take(prev, heads, out=out, mode="clip")
+    if a == 1:
+        return np.add(nxt, costs, out=nxt)
+    return np.add(nxt, np.multiply(costs, a, out=work), out=nxt)
+
+
+def _segment_min(ptr: np.ndarray, cand: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``out[i] = min cand[ptr[i]:ptr[i+1]]`` for the non-empty segments (the others are left as they are)."""
+    nonempty = np.flatnonzero(ptr[1:] > ptr[:-1])
+    if len(nonempty):
+        out[nonempty] = np.minimum.reduceat(cand, ptr[nonempty])
+    return out
+
+
 def row_min(system: FiniteSystem, cand: np.ndarray) -> np.ndarray:
     """Least value per state of a per-transition array (``inf`` for dead ends)."""
-    out = system.arithmetic.full_inf(system.n_states)
-    nonempty = np.flatnonzero(np.diff(system.indptr) > 0)
-    if len(nonempty):
-        out[nonempty] = np.minimum.reduceat(cand, system.indptr[nonempty])
-    return out
+    return _segment_min(system.indptr, cand, system.arithmetic.full_inf(system.n_states))
 
 
 def candidates(system: FiniteSystem, a, c, prev: np.ndarray) -> np.ndarray:
     """Per-transition candidate values ``a l(x, u) + c prev(f(x, u))``."""
-    nxt = np.take(prev, system.heads)
     if c != 1:
-        nxt = nxt * c
-    if a == 1:
-        return nxt + system.costs
-    return nxt + system.costs * a
+        prev = prev * c  # per state, not per transition: (c prev)[f] equals c prev[f] exactly
+    return _relax(system.heads, system.costs, a, prev)
+
+
+def _row_blocks(indptr: np.ndarray, block: int | None = None) -> np.ndarray:
+    """Row cuts ``0 = r_0 < ... < r_m = n_states``; rows ``r_j:r_{j+1}`` hold about ``block`` (:data:`BLOCK`) transitions."""
+    block = BLOCK if block is None else block
+    n = len(indptr) - 1
+    inner = np.searchsorted(indptr, np.arange(block, indptr[-1], block), side="right") - 1
+    return np.unique(np.concatenate(([0], inner, [n])))
 
 
 def bellman_step(system: FiniteSystem, a, c, prev: np.ndarray):
@@ -65,8 +89,23 @@ def bellman_step(system: FiniteSystem, a, c, prev: np.ndarray):
 
     Returns ``(U, delta)``: ``U = min_u [a l + c prev(f)] - delta`` per state,
     with ``delta`` the least finite value (0 if none), so that ``min U = 0``.
+    The same values as ``row_min(system, candidates(system, a, c, prev))``,
+    computed block by block over rows (about :data:`BLOCK` transitions each).
     """
-    best = row_min(system, candidates(system, a, c, prev))
+    indptr = system.indptr
+    best = system.arithmetic.full_inf(system.n_states)
+    prev = np.asarray(prev, dtype=best.dtype)  # the scratch arrays below have the system's dtype
+    if c != 1:
+        prev = prev * c
+    cuts = _row_blocks(indptr)
+    bounds = indptr[cuts]
+    size = int(np.max(np.diff(bounds))) if len(bounds) > 1 else 0
+    out = np.empty(size, dtype=best.dtype)  # scratch shared by all blocks
+    work = np.empty(size, dtype=best.dtype)
+    for r0, r1, lo, hi in zip(cuts[:-1].tolist(), cuts[1:].tolist(), bounds[:-1].tolist(), bounds[1:].tolist()):
+        m = hi - lo
+        cand = _relax(system.heads[lo:hi], system.costs[lo:hi], a, prev, out[:m], work[:m])
+        _segment_min(indptr[r0:r1 + 1] - lo, cand, best[r0:r1])
     finite = isfinite(best)
     delta = best[finite].min() if finite.any() else system.arithmetic.zeros(1)[0]
     return best - delta, delta
@@ -118,7 +157,7 @@ class Solution:
                 U, s = self._pass(n)
                 self._U.append(U[-1])
                 self._s.append(s[-1])
-                self._d.append(1)
+                self._d.append(Fraction(1) if arith.exact else 1.0)  # exact: int / int would give a float
 
     # custom discounts: the backward pass of horizon n, steps j = 1..n use w_n(n - j)
     def _pass(self, n):

@@ -69,9 +69,8 @@ class FiniteSystem:
     def __init__(self, states, source, target, costs, inputs, arithmetic, *, coordinates=None, _index=None):
         n = len(states)
         source = np.asarray(source)
-        order = np.argsort(source, kind="stable")
-        if np.all(order == np.arange(len(order))):
-            order = None
+        # already sorted sources (the usual case, and huge gridded systems) need no permutation
+        order = None if len(source) < 2 or bool(np.all(source[1:] >= source[:-1])) else np.argsort(source, kind="stable")
         take = (lambda a: a) if order is None else (lambda a: a[order])
         itype = np.int32 if n < 2**31 - 1 else np.intp
         self.states = tuple(states)
@@ -367,9 +366,10 @@ class FiniteSystem:
         >>> s.states, s.exact
         ((0, 1), False)
         """
-        source = np.asarray(source)
-        target = np.asarray(target)
-        cost = np.asarray(cost)
+        # copies: the system's arrays are frozen and must not share (or freeze) the caller's arrays
+        source = np.array(source)
+        target = np.array(target)
+        cost = np.array(cost)
         for name, arr in (("source", source), ("target", target)):
             if arr.ndim != 1:
                 raise ValueError(f"{name} must be a 1-D array, got shape {arr.shape}")
@@ -393,8 +393,10 @@ class FiniteSystem:
             bad = np.flatnonzero((arr < 0) | (arr >= n))
             if len(bad):
                 raise ValueError(f"{name}[{bad[0]}] = {arr[bad[0]]} is out of range: expected 0 <= index < {n}")
-        source = source.astype(np.intp, copy=False)
-        target = target.astype(np.intp, copy=False)
+        if source.dtype not in (np.int32, np.intp):  # keep int32 index arrays as they are (no copy)
+            source = source.astype(np.intp)
+        if target.dtype not in (np.int32, np.intp):
+            target = target.astype(np.intp)
         # costs
         kind = cost.dtype.kind
         if kind == "b":
@@ -425,7 +427,7 @@ class FiniteSystem:
             _check_pairs_unique(source, target, labels)
             inputs = target if labels is None else np.asarray(labels, dtype=object)[target]
         else:
-            inputs = np.asarray(input)
+            inputs = np.array(input)
             if inputs.shape != (E,):
                 raise ValueError(f"input must have shape ({E},), got {inputs.shape}")
             _check_pairs_unique(source, inputs, labels)
@@ -472,12 +474,15 @@ def _convert_costs(costs: list, arith: Arithmetic) -> np.ndarray:
 def _check_pairs_unique(source: np.ndarray, inputs: np.ndarray, labels) -> None:
     """Raise naming the first repeated (state, input) pair (vectorised for numeric inputs)."""
     if inputs.dtype.kind in "iufb":
+        if len(source) < 2 or bool(np.all((source[1:] > source[:-1])
+                                          | ((source[1:] == source[:-1]) & (inputs[1:] > inputs[:-1])))):
+            return  # strictly increasing (state, input) pairs: unique without sorting
         order = np.lexsort((inputs, source))
         s, u = source[order], inputs[order]
         dup = np.flatnonzero((s[1:] == s[:-1]) & (u[1:] == u[:-1]))
         if len(dup):
             k = int(max(order[dup[0]], order[dup[0] + 1]))
-            state = source[k] if labels is None else labels[source[k]]
+            state = int(source[k]) if labels is None else labels[source[k]]
             raise ValueError(f"transition #{k} repeats the (state, input) pair {(state, inputs[k].item())!r}")
         return
     seen = set()
