@@ -1,0 +1,165 @@
+"""Benchmark: minimum mean cycle (Howard, Karp) and orbit costs, next to networkx baselines.
+
+Prints, for random float systems with ``n`` states and out-degree 10:
+
+* Howard's policy iteration (``optimal_orbit``): best-of-``--repeat`` wall time
+  and iteration count, for ``n`` in ``--sizes`` (default 1e4, 1e5, 1e6);
+* Karp's algorithm (``optimal_orbit(method="karp")``) where ``n <= --karp-max``,
+  and the ratio Karp / Howard;
+* the simplest approaches a networkx user would take, measured in the same run:
+  a bisection on ``mu`` with ``networkx.negative_edge_cycle`` (Bellman-Ford) on
+  ``l - mu`` (to 1e-6), and enumerating ``networkx.simple_cycles`` on a small
+  system;
+* ``orbit_costs`` for ``P = 100`` on a gridded oscillator-like system and on a
+  random system (its worst case: little pruning).
+
+Other processes may share the CPU: every figure is the best of several runs
+(``--repeat``), and the load average is printed. Run:
+
+    python benchmarks/bench_orbit.py            # full (several minutes)
+    python benchmarks/bench_orbit.py --quick    # 1e4 and 1e5 only
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import networkx as nx
+import numpy as np
+
+from finite_empc.orbits import optimal_orbit, orbit_costs
+from finite_empc.system import FiniteSystem
+
+
+def random_system(n: int, d: int = 10, seed: int = 0) -> FiniteSystem:
+    rng = np.random.default_rng(seed)
+    return FiniteSystem.from_arrays(np.repeat(np.arange(n), d), rng.integers(0, n, n * d), rng.random(n * d),
+                                    input=np.tile(np.arange(d), n), n_states=n)
+
+
+def oscillator_grid(G: int = 55) -> FiniteSystem:
+    """A gridded damped-oscillator-like system: (position, velocity) on a G x G grid, 5 inputs."""
+    X, V = np.meshgrid(np.arange(G), np.arange(G), indexing="ij")
+    X, V = X.ravel(), V.ravel()
+    src, dst, cost, inp = [], [], [], []
+    for u in (-2, -1, 0, 1, 2):
+        nx_ = X + (V - G // 2) // 3
+        nv = V + u - (X - G // 2) // 4
+        ok = (nx_ >= 0) & (nx_ < G) & (nv >= 0) & (nv < G)
+        src.append(np.flatnonzero(ok))
+        dst.append(nx_[ok] * G + nv[ok])
+        cost.append((X[ok] - G / 2) ** 2 / G**2 - 0.3 * np.abs(V[ok] - G // 2) / G + 0.05 * u * u)
+        inp.append(np.full(ok.sum(), u))
+    return FiniteSystem.from_arrays(np.concatenate(src), np.concatenate(dst), np.concatenate(cost),
+                                    input=np.concatenate(inp), n_states=G * G,
+                                    coordinates=np.c_[X, V].astype(float))
+
+
+def best_of(f, repeat: int):
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = f()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def to_digraph(system: FiniteSystem) -> nx.DiGraph:
+    """What a networkx user would build: one edge per (x, y), the cheapest parallel transition."""
+    G = nx.DiGraph()
+    G.add_nodes_from(range(system.n_states))
+    for t, h, c in zip(system.tails.tolist(), system.heads.tolist(), system.costs.tolist()):
+        if not G.has_edge(t, h) or G[t][h]["w"] > c:
+            G.add_edge(t, h, w=c)
+    return G
+
+
+def nx_bisection(G: nx.DiGraph, tol: float = 1e-6):
+    """Bisection on mu: l* = largest mu such that l - mu has no negative cycle (Bellman-Ford)."""
+    ws = [d["w"] for *_, d in G.edges(data=True)]
+    lo, hi = min(ws), max(ws)
+    steps = 0
+    while hi - lo > tol:
+        mu = (lo + hi) / 2
+        steps += 1
+        if nx.negative_edge_cycle(G, weight=lambda u, v, d, mu=mu: d.get("w", mu) - mu):
+            hi = mu
+        else:
+            lo = mu
+    return (lo + hi) / 2, steps
+
+
+def nx_simple_cycles(G: nx.DiGraph):
+    best, count = float("inf"), 0
+    for cyc in nx.simple_cycles(G):
+        count += 1
+        c = sum(G[cyc[k]][cyc[(k + 1) % len(cyc)]]["w"] for k in range(len(cyc))) / len(cyc)
+        best = min(best, c)
+    return best, count
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="1e4,1e5,1e6", help="comma-separated numbers of states")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per figure (best is reported)")
+    ap.add_argument("--karp-max", type=float, default=1e4, help="run Karp up to this many states")
+    ap.add_argument("--bf-sizes", default="1e3,1e4", help="sizes for the networkx Bellman-Ford bisection")
+    ap.add_argument("--quick", action="store_true", help="sizes 1e4,1e5 only, 2 repeats")
+    args = ap.parse_args(argv)
+    sizes = [int(float(s)) for s in (("1e4,1e5" if args.quick else args.sizes).split(","))]
+    repeat = 2 if args.quick else args.repeat
+    print(f"load average: {os.getloadavg()}; cpus: {os.cpu_count()}; best of {repeat} runs per figure\n")
+
+    print("== minimum mean cycle, random systems, out-degree 10, float64 ==")
+    print(f"{'states':>9} {'transitions':>12} {'howard s':>9} {'iters':>6} {'karp s':>9} {'karp/howard':>11}  l*, p*")
+    howard_times = {}
+    for n in sizes:
+        s = random_system(n)
+        rep = repeat if n < 10**6 else max(1, min(repeat, 2))
+        t, orb = best_of(lambda: optimal_orbit(s), rep)
+        howard_times[n] = t
+        line = f"{n:>9} {s.n_transitions:>12} {t:>9.3f} {orb.iterations:>6}"
+        if n <= args.karp_max:
+            tk, ok = best_of(lambda: optimal_orbit(s, method="karp"), 1)
+            assert abs(ok.mean_cost - orb.mean_cost) < 1e-9, (ok.mean_cost, orb.mean_cost)
+            line += f" {tk:>9.3f} {tk / t:>11.1f}"
+        else:
+            line += f" {'skipped':>9} {'':>11}"
+        print(line + f"  {orb.mean_cost:.9f}, {orb.period}", flush=True)
+
+    print("\n== networkx baselines ==")
+    for n in [int(float(x)) for x in args.bf_sizes.split(",") if x]:
+        s = random_system(n, seed=1)
+        G = to_digraph(s)
+        tb, (mu, steps) = best_of(lambda: nx_bisection(G), 1)
+        th, orb = best_of(lambda: optimal_orbit(s), repeat)
+        assert abs(mu - orb.mean_cost) < 1e-5, (mu, orb.mean_cost)
+        print(f"Bellman-Ford bisection (networkx.negative_edge_cycle, {steps} steps to 1e-6), n={n}: {tb:.3f} s;"
+              f" Howard {th:.4f} s (exact to float precision); ratio {tb / th:.0f}x", flush=True)
+    s = random_system(12, d=3, seed=2)
+    G = to_digraph(s)
+    tc, (best, count) = best_of(lambda: nx_simple_cycles(G), repeat)
+    th, orb = best_of(lambda: optimal_orbit(s), repeat)
+    assert abs(best - orb.mean_cost) < 1e-9
+    print(f"networkx.simple_cycles enumeration, n=12, out-degree 3 ({count} simple cycles): {tc:.4f} s;"
+          f" Howard {th:.4f} s; ratio {tc / th:.1f}x")
+    s = random_system(20, d=4, seed=3)
+    G = to_digraph(s)
+    tc, (best, count) = best_of(lambda: nx_simple_cycles(G), 1)
+    th, orb = best_of(lambda: optimal_orbit(s), repeat)
+    assert abs(best - orb.mean_cost) < 1e-9
+    print(f"networkx.simple_cycles enumeration, n=20, out-degree 4 ({count} simple cycles): {tc:.3f} s;"
+          f" Howard {th:.4f} s; ratio {tc / th:.0f}x")
+
+    print("\n== orbit_costs, P = 100 ==")
+    for name, s in (("oscillator grid 55x55", oscillator_grid(55)), ("random n=1000, out-degree 5",
+                                                                     random_system(1000, d=5, seed=4))):
+        t, oc = best_of(lambda: orbit_costs(s, 100), 1 if "random" in name else repeat)
+        print(f"{name} ({s.n_states} states, {s.n_transitions} transitions): {t:.2f} s;"
+              f" best period {oc.best_period}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

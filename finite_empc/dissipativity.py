@@ -1,0 +1,490 @@
+"""Dissipativity certificate, distance to the orbit, reachability and local controllability.
+
+On a finite system the assumptions of Section 'Problem setup' become exact
+combinatorial statements about the transition graph and an orbit ``Pi*``
+(usually the one :func:`~finite_empc.orbits.optimal_orbit` returns):
+
+* Assumption 'Strict dissipativity': a storage ``lambda`` such that the rotated
+  cost (eq. (rot_cost)) ``l~(x, u) = l(x, u) - l* + lambda(x) - lambda(f(x, u))``
+  is ``>= alpha(||(x, u)||_Pi)``. With the discrete distance (0 on the orbit,
+  1 off it) this is: ``l~ >= 0`` on the orbit's transitions and
+  ``l~ >= margin > 0`` on all others. :func:`storage_function` returns the
+  storage with the **largest** margin, computed exactly: the largest ``m`` for
+  which ``l - l* - m [off orbit]`` has no negative cycle is the minimum, over
+  cycles that leave the orbit, of ``(cost - l* length) / (number of off-orbit
+  transitions)``, found by Newton-Dinkelbach iteration with Howard's minimum
+  mean cycle as the oracle (each step jumps to the ratio of an actual cycle, so
+  the answer is that cycle's exact ratio).
+* :func:`orbit_distance`: ``||(x, u)||_Pi`` per transition (Definition 'Optimal
+  periodic orbit').
+* :func:`reachability`: per state the least number of steps ``M''`` to reach
+  the orbit (Assumption 'Finite-time reachability'), the states that cannot
+  reach it, and the least ``M'`` of Assumption 'Local controllability' with the
+  discrete distance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .orbits import (
+    INF,
+    Orbit,
+    _check_certificate,
+    _compress,
+    _considered,
+    _div,
+    _howard,
+    _howard_potential,
+    _ptr,
+    _segments,
+    optimal_orbit,
+)
+from .system import FiniteSystem
+
+__all__ = [
+    "StorageCertificate",
+    "Reachability",
+    "storage_function",
+    "orbit_distance",
+    "reachability",
+    "local_controllability_steps",
+]
+
+
+def _check_orbit(system: FiniteSystem, orbit: Orbit) -> np.ndarray:
+    """CSR positions of the orbit's lap, checked against ``system``."""
+    if not isinstance(orbit, Orbit):
+        raise TypeError(f"orbit: expected an Orbit (from optimal_orbit), got {type(orbit).__name__}")
+    pos = np.asarray(orbit.positions, dtype=np.intp)
+    if len(pos) == 0 or pos.min() < 0 or pos.max() >= system.n_transitions:
+        raise ValueError(f"orbit positions {orbit.positions!r} are not transitions of {system!r}")
+    tails, heads = system.tails[pos], system.heads[pos]
+    ok = [system.states[t] == x and system.inputs[p] == u for t, p, x, u in zip(tails, pos, orbit.states, orbit.inputs)]
+    if not all(ok) or not np.array_equal(np.roll(tails, -1), heads):
+        raise ValueError(f"orbit {orbit.pairs!r} is not a closed walk of this system's transitions")
+    return pos
+
+
+# =====================================================================
+# storage function with the largest margin
+# =====================================================================
+@dataclass(frozen=True)
+class StorageCertificate:
+    """A storage function for Assumption 'Strict dissipativity' w.r.t. ``orbit``.
+
+    Attributes
+    ----------
+    orbit : Orbit
+    mean_cost : Fraction or float
+        ``l*`` used in the rotated cost (the orbit's mean cost).
+    storage : dict
+        ``lambda``: state -> value, for the considered states; centred so that
+        ``max lambda = -min lambda``.
+    rotated_cost : ndarray, shape (n_transitions,)
+        ``l~(x, u)`` of eq. (rot_cost) per CSR position; ``nan`` (float) or
+        ``None`` (exact) for transitions outside the considered part.
+    on_orbit : ndarray of bool, shape (n_transitions,)
+        The lap's transitions.
+    margin : Fraction or float
+        Least rotated cost over considered transitions not on the orbit, for
+        the storage that makes it largest; ``inf`` if no cycle leaves the orbit
+        (then the supremum is unbounded and ``storage`` realises ``l~ >= 1``
+        off the orbit).
+    bar_lambda : Fraction or float
+        ``max |lambda(x)|`` (the paper's ``bar lambda``).
+    lambda_range : Fraction or float
+        ``max lambda - min lambda`` (the diameter used in Lemma 'Difference of
+        value functions').
+    iterations : int
+        Newton-Dinkelbach steps (each one Howard solve).
+    """
+
+    orbit: Orbit
+    mean_cost: object
+    storage: dict = field(compare=False, repr=False)
+    rotated_cost: np.ndarray = field(compare=False, repr=False)
+    on_orbit: np.ndarray = field(compare=False, repr=False)
+    margin: object = None
+    bar_lambda: object = None
+    lambda_range: object = None
+    iterations: int = field(default=0, compare=False)
+
+    @property
+    def strictly_dissipative(self) -> bool:
+        """``margin > 0``: strictly dissipative w.r.t. the orbit (then it is the unique optimal orbit)."""
+        return self.margin > 0
+
+    def rotated(self, system: FiniteSystem, x, u):
+        """``l~(x, u)`` of one transition."""
+        return self.rotated_cost[system.position_of(x, u)]
+
+
+def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reachable_from=None) -> StorageCertificate:
+    """The storage ``lambda`` of Assumption 'Strict dissipativity' with the largest margin.
+
+    Parameters
+    ----------
+    system : FiniteSystem
+    orbit : Orbit, optional
+        Default ``optimal_orbit(system, reachable_from=reachable_from)``. Its
+        mean cost is the ``l*`` of the rotated cost.
+    reachable_from : state label, optional
+        Consider only the states reachable from this state. Default: every
+        state and transition of the system (the assumption is over all of
+        ``X x U^1(x)``), including states from which the orbit cannot be
+        reached and states without an infinite walk.
+
+    Returns
+    -------
+    StorageCertificate
+
+    Raises
+    ------
+    ValueError
+        If the orbit is not a closed walk of ``system`` or not in the
+        considered part.
+
+    Notes
+    -----
+    The margin is ``m* = min_C (l(C) - l* |C|) / b(C)`` over cycles ``C`` with
+    ``b(C) > 0`` off-orbit transitions, and ``lambda`` is the certificate
+    potential of the minimum mean cycle under ``l - l* - m* b`` (Howard), so
+    ``l~ >= m*`` off the orbit and ``l~ = 0`` on it. ``m* > 0`` iff the system is
+    strictly dissipative w.r.t. the orbit (discrete distance), and then the
+    orbit is the unique optimal one up to phase. ``m*`` is negative when a cycle
+    is cheaper than the orbit. States without an infinite walk (every walk from
+    them ends in a dead end; they can only be entered from the rest) get, in
+    topological order, the largest value their incoming transitions allow,
+    ``lambda(y) = min_{(x, u): f(x, u) = y} lambda(x) + l(x, u) - l* - m*``, so
+    they never lower the margin; one without incoming transitions gets the
+    midpoint of the other values.
+
+    Examples
+    --------
+    >>> from finite_empc.models import motivating_example
+    >>> cert = storage_function(motivating_example())
+    >>> cert.margin, cert.strictly_dissipative
+    (Fraction(1, 4), True)
+    >>> [str(v) for v in cert.rotated_cost]
+    ['1/4', '1/4', '0', '0']
+    """
+    if orbit is None:
+        orbit = optimal_orbit(system, reachable_from=reachable_from)
+    base, alive, rounds = _considered(system, reachable_from)
+    orbit_pos = _check_orbit(system, orbit)
+    if not base[system.tails[orbit_pos]].all():
+        raise ValueError(f"orbit {orbit.pairs!r} is not reachable from {reachable_from!r}")
+    arith = system.arithmetic
+    one = 1 if arith.exact else 1.0
+    lstar = arith.number(orbit.mean_cost, "orbit.mean_cost")
+    on_orbit = np.zeros(system.n_transitions, dtype=bool)
+    on_orbit[orbit_pos] = True
+    off_full = np.where(on_orbit, 0, 1).astype(object if arith.exact else np.float64)
+    if arith.exact:
+        off_full = np.array([int(v) for v in off_full], dtype=object)
+    a_full = system.costs - lstar
+    g = _compress(system, alive, a_full)
+    b = off_full[g.positions]
+    zero = arith.zeros(1)[0]
+    # Newton-Dinkelbach from above. m_0 exceeds every cycle ratio: a cycle
+    # with b >= 1 off-orbit transitions splits into b off-orbit transitions and
+    # at most b pieces of the orbit, each costing at most the orbit's positive part.
+    on_a = a_full[orbit_pos]
+    off_a = g.costs[np.asarray(b != 0, dtype=bool)]
+    m = (max(off_a.max(), zero) if len(off_a) else zero) + sum((v for v in on_a.tolist() if v > 0), zero) + one
+    bounded = False
+    iterations = 0
+    while True:
+        iterations += 1
+        gw = g.sub(g.costs - m * b)
+        eta, x, policy, _ = _howard(gw)
+        v = int(np.argmin(eta)) if not arith.exact else min(range(g.n), key=lambda i: (eta[i], i))
+        mean = eta[v]
+        if not (mean < 0 if arith.exact else mean < -(arith.atol + arith.rtol * abs(float(m)))):
+            break
+        cyc = _policy_cycle(gw, policy, v)
+        A = sum(g.costs[cyc].tolist(), zero)
+        B = sum(b[cyc].tolist(), zero)
+        if B == 0:  # float round-off only: an orbit lap looked negative
+            break
+        new = _div(arith, A, int(B)) if arith.exact else A / B
+        if bounded and not new < m:
+            break
+        bounded = True
+        m = new
+    if not bounded:
+        m = one
+        gw = g.sub(g.costs - m * b)
+        eta, x, policy, _ = _howard(gw)
+    lam_alive = _howard_potential(gw, eta, x, zero)
+    _check_certificate(gw, zero, lam_alive, "storage_function")
+    lam = arith.zeros(system.n_states)
+    lam[g.states] = lam_alive
+    # states without an infinite walk (their walks all end in dead ends): in
+    # topological order, lambda(x) = min over considered transitions (t -> x)
+    # of lambda(t) + l(t, u) - l* - m [off orbit]
+    dead = np.flatnonzero(rounds >= 0)
+    if len(dead):
+        order = np.argsort(system.heads, kind="stable")
+        order = order[base[system.tails[order]]]
+        ptr = _ptr(system.heads[order], system.n_states)
+        fill = _div(arith, lam_alive.max() + lam_alive.min(), 2)
+        for r in range(int(rounds.max()), -1, -1):
+            rows = np.flatnonzero(rounds == r)
+            has = (ptr[rows + 1] - ptr[rows]) > 0
+            lam[rows[~has]] = fill
+            rows = rows[has]
+            if not len(rows):
+                continue
+            e = order[_segments(ptr, rows)]
+            val = lam[system.tails[e]] + a_full[e] - m * off_full[e]
+            lens = ptr[rows + 1] - ptr[rows]
+            lam[rows] = np.minimum.reduceat(val, np.cumsum(lens) - lens)
+    states = np.flatnonzero(base)
+    vals = lam[states]
+    hi, lo = vals.max(), vals.min()
+    shift = _div(arith, hi + lo, 2)
+    lam = lam - shift
+    consid = base[system.tails]
+    rot = np.empty(system.n_transitions, dtype=arith.dtype)
+    rot[...] = None if arith.exact else np.nan
+    cp = np.flatnonzero(consid)
+    rot[cp] = a_full[cp] + lam[system.tails[cp]] - lam[system.heads[cp]]
+    if arith.exact:
+        bad = [p for p in cp if rot[p] < (0 if on_orbit[p] else (m if bounded else one))]
+        if bad:
+            raise RuntimeError(f"storage_function: certificate failed at CSR position {bad[0]}")
+    off = cp[~on_orbit[cp]]
+    if not bounded or len(off) == 0:
+        margin = INF
+    else:
+        margin = rot[off].min()
+    rot_out = rot if not arith.exact else np.array([None if v is None else arith.output(v) for v in rot], dtype=object)
+    storage = {system.states[i]: arith.output(lam[i]) for i in states.tolist()}
+    return StorageCertificate(orbit=orbit, mean_cost=arith.output(lstar), storage=storage, rotated_cost=rot_out,
+                              on_orbit=_frozen(on_orbit), margin=arith.output(margin),
+                              bar_lambda=arith.output(_div(arith, hi - lo, 2)), lambda_range=arith.output(hi - lo),
+                              iterations=iterations)
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+def _policy_cycle(g, policy: np.ndarray, v: int) -> list:
+    """Local transitions of the policy cycle reached from state ``v``."""
+    seen = {}
+    walk = []
+    while v not in seen:
+        seen[v] = len(walk)
+        e = int(policy[v])
+        walk.append(e)
+        v = int(g.heads[e])
+    return walk[seen[v]:]
+
+
+# =====================================================================
+# distance to the orbit
+# =====================================================================
+def orbit_distance(system: FiniteSystem, orbit: Orbit, *, inputs: str = "auto") -> np.ndarray:
+    """``||(x, u)||_Pi`` per transition (CSR order), Definition 'Optimal periodic orbit'.
+
+    Parameters
+    ----------
+    system : FiniteSystem
+    orbit : Orbit
+    inputs : {"auto", "ignore", "discrete"}
+        Only used where the system has ``coordinates``: how the input enters
+        ``||(x, u) - Pi(k)||``. ``"auto"``: Euclidean in the input values where
+        every input label is a real number or a tuple of real numbers of one
+        length, else ignored; ``"ignore"``: state coordinates only (the
+        distance ``||x||_{Pi_X}``); ``"discrete"``: add 1 (in the Euclidean
+        sum) where the input label differs from ``Pi_U(k)``.
+
+    Returns
+    -------
+    ndarray of float, shape (n_transitions,)
+        Without coordinates: the discrete distance, 0 on the orbit's
+        transitions and 1 on all others. With coordinates:
+        ``min_k sqrt(|c(x) - c(Pi_X(k))|^2 + d_u(u, Pi_U(k))^2)``.
+
+    Examples
+    --------
+    >>> from finite_empc.models import motivating_example
+    >>> from finite_empc.orbits import optimal_orbit
+    >>> s = motivating_example()
+    >>> orbit_distance(s, optimal_orbit(s)).tolist()
+    [1.0, 1.0, 0.0, 0.0]
+    """
+    pos = _check_orbit(system, orbit)
+    if inputs not in ("auto", "ignore", "discrete"):
+        raise ValueError(f"inputs={inputs!r}: expected 'auto', 'ignore' or 'discrete'")
+    if system.coordinates is None:
+        d = np.ones(system.n_transitions)
+        d[pos] = 0.0
+        return d
+    X = system.coordinates
+    U = _input_coordinates(system.inputs) if inputs == "auto" else None
+    best = np.full(system.n_transitions, np.inf)
+    xt = X[system.tails]
+    for p in pos:
+        sq = ((xt - X[system.tails[p]]) ** 2).sum(axis=1)
+        if U is not None:
+            sq = sq + ((U - U[p]) ** 2).sum(axis=1)
+        elif inputs == "discrete":
+            here = np.empty((), dtype=object)
+            here[()] = system.inputs[p]  # a 0-d object array: tuple labels compare as labels
+            sq = sq + np.asarray(system.inputs != here, dtype=float)
+        best = np.minimum(best, np.sqrt(sq))
+    best[pos] = 0.0
+    return best
+
+
+def _input_coordinates(inputs: np.ndarray):
+    """Inputs as an ``(E, m)`` float array if they are all numbers or equal-length number tuples."""
+    import numbers
+
+    vals = inputs.tolist()
+    if all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in vals):
+        return np.asarray(vals, dtype=float).reshape(-1, 1)
+    if vals and all(isinstance(v, tuple) for v in vals) and len({len(v) for v in vals}) == 1 and all(
+            isinstance(c, numbers.Real) and not isinstance(c, bool) for v in vals for c in v):
+        return np.asarray(vals, dtype=float)
+    return None
+
+
+# =====================================================================
+# reachability and local controllability
+# =====================================================================
+@dataclass(frozen=True)
+class Reachability:
+    """Assumptions 'Finite-time reachability' and 'Local controllability' on the graph.
+
+    Attributes
+    ----------
+    orbit : Orbit
+    steps : dict
+        State -> least number of steps to reach a state of ``Pi*_X`` (0 on
+        the orbit, ``inf`` if it cannot be reached).
+    unreachable : tuple
+        The states from which the orbit cannot be reached.
+    reach_steps : int
+        ``M'' = max(1, max finite steps)``: the least ``M''`` of Assumption
+        'Finite-time reachability' for ``X_0`` = all states that can reach the
+        orbit (any ``kappa < 1`` with the discrete distance).
+    local_steps : int
+        The least ``M'`` of Assumption 'Local controllability' (see
+        :func:`local_controllability_steps`).
+    """
+
+    orbit: Orbit
+    steps: dict = field(compare=False, repr=False)
+    unreachable: tuple = ()
+    reach_steps: int = 1
+    local_steps: int = 1
+
+    def reach_steps_from(self, initial_states) -> int:
+        """``M''`` for a given set ``X_0`` of initial states.
+
+        Raises
+        ------
+        ValueError
+            If some initial state cannot reach the orbit.
+        """
+        worst = 1
+        for x in initial_states:
+            if x not in self.steps:
+                raise ValueError(f"unknown state {x!r}")
+            s = self.steps[x]
+            if s == INF:
+                raise ValueError(f"the orbit cannot be reached from state {x!r}")
+            worst = max(worst, s)
+        return worst
+
+
+def reachability(system: FiniteSystem, orbit: Orbit | None = None) -> Reachability:
+    """Least steps to the orbit per state, unreachable states, ``M''`` and ``M'``.
+
+    Parameters
+    ----------
+    system : FiniteSystem
+    orbit : Orbit, optional
+        Default :func:`~finite_empc.orbits.optimal_orbit` of the system.
+
+    Returns
+    -------
+    Reachability
+
+    Notes
+    -----
+    A backward breadth-first search from the orbit's states, vectorised over
+    frontiers: ``O(E log E)`` (one sort of the transitions by next state).
+
+    Examples
+    --------
+    >>> from finite_empc.models import motivating_example
+    >>> r = reachability(motivating_example())
+    >>> r.steps, r.reach_steps, r.local_steps
+    ({-1: 1, 0: 0, 1: 0}, 1, 2)
+    """
+    if orbit is None:
+        orbit = optimal_orbit(system)
+    pos = _check_orbit(system, orbit)
+    n = system.n_states
+    dist = np.full(n, -1, dtype=np.int64)
+    frontier = np.unique(system.tails[pos])
+    dist[frontier] = 0
+    order = np.argsort(system.heads, kind="stable")
+    tails_by_head = system.tails[order]
+    ptr = _ptr(system.heads, n)
+    k = 0
+    while len(frontier):
+        k += 1
+        preds = np.unique(tails_by_head[_segments(ptr, frontier)])
+        frontier = preds[dist[preds] < 0]
+        dist[frontier] = k
+    steps = {s: (int(d) if d >= 0 else INF) for s, d in zip(system.states, dist.tolist())}
+    unreachable = tuple(s for s, d in zip(system.states, dist.tolist()) if d < 0)
+    return Reachability(orbit=orbit, steps=steps, unreachable=unreachable, reach_steps=max(1, int(dist.max())),
+                        local_steps=local_controllability_steps(system, orbit))
+
+
+def local_controllability_steps(system: FiniteSystem, orbit: Orbit) -> int:
+    """The least ``M'`` of Assumption 'Local controllability' with the discrete distance.
+
+    With the discrete distance on states and ``kappa < 1``, ``||x - z|| <=
+    kappa`` forces ``x = z``, and ``rho(0) = 0`` forces every pair of the
+    steering sequence onto the orbit. So the assumption reads: from every
+    ``z`` in ``Pi*_X`` there is a walk of exactly ``M'`` steps back to ``z``
+    using only the orbit's transitions. One lap always works, so ``M' <= p``;
+    for a minimal orbit ``M' = p*``.
+
+    Examples
+    --------
+    >>> from finite_empc.models import motivating_example
+    >>> from finite_empc.orbits import optimal_orbit
+    >>> local_controllability_steps(motivating_example(), optimal_orbit(motivating_example()))
+    2
+    """
+    pos = _check_orbit(system, orbit)
+    tails = system.tails[pos]
+    nodes, t = np.unique(tails, return_inverse=True)
+    q = len(nodes)
+    if q == len(pos):  # minimal orbit: a simple cycle, closed walks have lengths p, 2p, ...
+        return len(pos)
+    h = np.searchsorted(nodes, system.heads[pos])
+    order = np.argsort(h, kind="stable")
+    t, h = t[order], h[order]
+    cols, seg = np.unique(h, return_index=True)
+    R = np.eye(q, dtype=bool)  # R[z, y]: y reachable from z in exactly m orbit steps
+    for m in range(1, len(pos) + 1):
+        nxt = np.zeros((q, q), dtype=bool)
+        nxt[:, cols] = np.logical_or.reduceat(R[:, t], seg, axis=1)
+        R = nxt
+        if R.diagonal().all():
+            return m
+    raise RuntimeError("local_controllability_steps: the orbit's lap is not closed")  # unreachable

@@ -1,0 +1,366 @@
+"""Tests of finite_empc.orbits against brute force (networkx cycles, closed-walk enumeration)."""
+
+import itertools
+import math
+from fractions import Fraction
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from finite_empc.models import motivating_example
+from finite_empc.orbits import Orbit, optimal_orbit, orbit_costs
+from finite_empc.system import FiniteSystem
+
+
+# ------------------------------------------------------------------ systems
+@st.composite
+def systems(draw, max_states=5, max_out=3, exact=True, fractions=True):
+    """Small random systems: self-loops, parallel transitions, dead ends, several components."""
+    n = draw(st.integers(1, max_states))
+    cost = st.integers(-3, 3)
+    if fractions:
+        cost = st.one_of(cost, st.fractions(-3, 3, max_denominator=4))
+    transitions = []
+    for x in range(n):
+        for u in range(draw(st.integers(0, max_out))):
+            transitions.append((x, u, draw(st.integers(0, n - 1)), draw(cost)))
+    if not transitions:
+        transitions.append((0, 0, 0, draw(cost)))
+    return FiniteSystem.from_transitions(transitions, states=list(range(n)), exact=exact)
+
+
+def simple_cycles(system, nodes=None):
+    """All simple cycles as lists of CSR positions (parallel transitions expanded)."""
+    G = nx.DiGraph()
+    G.add_nodes_from(range(system.n_states))
+    par = {}
+    for p in range(system.n_transitions):
+        t, h = int(system.tails[p]), int(system.heads[p])
+        if nodes is not None and (t not in nodes or h not in nodes):
+            continue
+        par.setdefault((t, h), []).append(p)
+        G.add_edge(t, h)
+    out = []
+    for cyc in nx.simple_cycles(G):
+        pairs = [(cyc[k], cyc[(k + 1) % len(cyc)]) for k in range(len(cyc))]
+        for choice in itertools.product(*(par[e] for e in pairs)):
+            out.append(list(choice))
+    return out
+
+
+def mean(system, positions):
+    return Fraction(sum(Fraction(system.costs[p]) for p in positions), len(positions))
+
+
+def reachable(system, x0):
+    G = nx.DiGraph()
+    G.add_nodes_from(range(system.n_states))
+    G.add_edges_from(zip(system.tails.tolist(), system.heads.tolist()))
+    return nx.descendants(G, x0) | {x0}
+
+
+def closed_walks(system, p):
+    """Every closed walk of exactly p transitions, as position tuples."""
+    out = []
+    for s in range(system.n_states):
+        stack = [(s, ())]
+        while stack:
+            v, walk = stack.pop()
+            if len(walk) == p:
+                if v == s:
+                    out.append(walk)
+                continue
+            for q in range(system.indptr[v], system.indptr[v + 1]):
+                stack.append((int(system.heads[q]), walk + (q,)))
+    return out
+
+
+def check_orbit_is_walk(system, orb):
+    pos = list(orb.positions)
+    assert orb.period == len(pos) == len(orb.states) == len(orb.inputs) >= 1
+    for k, p in enumerate(pos):
+        assert system.states[system.tails[p]] == orb.states[k]
+        assert system.inputs[p] == orb.inputs[k]
+        assert system.heads[p] == system.tails[pos[(k + 1) % len(pos)]]
+    assert orb.minimal == (len(set(orb.states)) == len(orb.states))
+    # phase convention: the lap starts at its lowest-index state
+    assert system.index(orb.states[0]) == min(system.index(x) for x in orb.states)
+
+
+def check_certificate(system, orb):
+    lstar = Fraction(orb.mean_cost)
+    cons = orb.considered
+    for p in range(system.n_transitions):
+        t, h = int(system.tails[p]), int(system.heads[p])
+        if not (cons[t] and cons[h]):
+            assert not orb.critical[p]
+            continue
+        x, y = system.states[t], system.states[h]
+        r = Fraction(system.costs[p]) - lstar + Fraction(orb.potential[x]) - Fraction(orb.potential[y])
+        assert r >= 0
+        assert orb.critical[p] == (r == 0)
+    for p in orb.positions:
+        assert orb.critical[p]
+
+
+# ------------------------------------------------------------------ properties (exact)
+@settings(max_examples=150)
+@given(systems())
+def test_howard_matches_simple_cycles(system):
+    cycles = simple_cycles(system)
+    if not cycles:
+        with pytest.raises(ValueError, match="no cycle"):
+            optimal_orbit(system)
+        return
+    lstar = min(mean(system, c) for c in cycles)
+    orb = optimal_orbit(system)
+    assert isinstance(orb.mean_cost, Fraction)
+    assert orb.mean_cost == lstar
+    assert mean(system, orb.positions) == lstar
+    check_orbit_is_walk(system, orb)
+    assert orb.minimal
+    check_certificate(system, orb)
+    # unique up to phase iff exactly one optimal simple cycle
+    optimal = [c for c in cycles if mean(system, c) == lstar]
+    assert orb.unique == (len(optimal) == 1)
+    if orb.unique:
+        assert set(optimal[0]) == set(orb.positions)
+
+
+@settings(max_examples=100)
+@given(systems(), st.data())
+def test_reachable_from_restricts(system, data):
+    x0 = data.draw(st.integers(0, system.n_states - 1))
+    nodes = reachable(system, x0)
+    cycles = simple_cycles(system, nodes)
+    if not cycles:
+        with pytest.raises(ValueError, match="no cycle reachable from"):
+            optimal_orbit(system, reachable_from=x0)
+        return
+    lstar = min(mean(system, c) for c in cycles)
+    for method in ("howard", "karp"):
+        orb = optimal_orbit(system, reachable_from=x0, method=method)
+        assert orb.mean_cost == lstar
+        assert all(system.index(x) in nodes for x in orb.states)
+        assert set(np.flatnonzero(orb.considered)) <= nodes
+        check_certificate(system, orb)
+
+
+@settings(max_examples=150)
+@given(systems(max_states=6))
+def test_karp_agrees_with_howard(system):
+    if not simple_cycles(system):
+        with pytest.raises(ValueError):
+            optimal_orbit(system, method="karp")
+        return
+    h = optimal_orbit(system)
+    k = optimal_orbit(system, method="karp")
+    assert h.mean_cost == k.mean_cost
+    assert h.unique == k.unique
+    check_certificate(system, k)
+    check_orbit_is_walk(system, k)
+    if h.unique:
+        assert h.positions == k.positions  # the same lap, the same phase
+
+
+@settings(max_examples=60)
+@given(systems(max_states=4, max_out=3))
+def test_orbit_costs_brute_force(system):
+    P = 4
+    oc = orbit_costs(system, P)
+    assert list(oc.periods) == [1, 2, 3, 4]
+    for p in range(1, P + 1):
+        walks = closed_walks(system, p)
+        got = oc.mean_cost(p)
+        if not walks:
+            assert got == math.inf and oc.walks[p - 1] is None
+            continue
+        assert isinstance(got, Fraction)
+        assert got == min(mean(system, w) for w in walks)
+        pos = oc.positions[p - 1]
+        assert len(pos) == p and mean(system, pos) == got
+        for k in range(p):
+            assert system.heads[pos[k]] == system.tails[pos[(k + 1) % p]]
+        assert oc.walks[p - 1][0] == tuple(system.states[system.tails[q]] for q in pos)
+
+
+@settings(max_examples=60)
+@given(systems(max_states=5))
+def test_min_orbit_costs_is_lstar(system):
+    n = system.n_states
+    oc = orbit_costs(system, n)
+    finite = [v for v in oc.mean_costs if v != math.inf]
+    if not simple_cycles(system):
+        assert not finite
+        return
+    assert min(finite) == optimal_orbit(system).mean_cost
+    assert oc.mean_cost(oc.best_period) == min(finite)
+
+
+@settings(max_examples=60)
+@given(systems(fractions=False))
+def test_float_agrees_with_exact(system):
+    if not simple_cycles(system):
+        return
+    fs = FiniteSystem.from_transitions(system.transitions, states=list(system.states), exact=False)
+    e, f = optimal_orbit(system), optimal_orbit(fs)
+    fk = optimal_orbit(fs, method="karp")
+    assert isinstance(f.mean_cost, float)
+    assert abs(f.mean_cost - float(e.mean_cost)) < 1e-9
+    assert abs(fk.mean_cost - float(e.mean_cost)) < 1e-9
+    assert f.unique == e.unique
+    if e.unique:
+        assert f.positions == e.positions
+    assert np.allclose(np.asarray(orbit_costs(fs, 3).mean_costs, dtype=float),
+                       np.asarray(orbit_costs(system, 3).mean_costs, dtype=float))
+
+
+def test_hundreds_of_random_systems_howard_karp_exact_and_float():
+    rng = np.random.default_rng(12345)
+    checked = 0
+    for trial in range(400):
+        n = int(rng.integers(1, 9))
+        E = int(rng.integers(1, 3 * n + 1))
+        src = rng.integers(0, n, E)
+        dst = rng.integers(0, n, E)
+        inp = np.arange(E)  # distinct inputs: parallel transitions and self-loops allowed
+        cost = rng.integers(-4, 5, E)
+        for exact in (True, False):
+            s = FiniteSystem.from_arrays(src, dst, cost if exact else cost.astype(float), input=inp, n_states=n)
+            try:
+                h = optimal_orbit(s)
+            except ValueError:
+                with pytest.raises(ValueError):
+                    optimal_orbit(s, method="karp")
+                continue
+            k = optimal_orbit(s, method="karp")
+            assert h.mean_cost == k.mean_cost if exact else abs(h.mean_cost - k.mean_cost) < 1e-9
+            assert h.unique == k.unique
+            if h.unique:
+                assert h.positions == k.positions
+            checked += 1
+    assert checked > 300
+
+
+# ------------------------------------------------------------------ examples
+def test_motivating_example():
+    s = motivating_example()
+    for method in ("howard", "karp"):
+        orb = optimal_orbit(s, method=method)
+        assert orb.mean_cost == Fraction(3, 4)
+        assert orb.period == 2
+        assert orb.pairs == ((0, 1), (1, 0))
+        assert orb.states == (0, 1) and orb.inputs == (1, 0)
+        assert orb.minimal and orb.unique
+        assert orb.positions == (s.position_of(0, 1), s.position_of(1, 0))
+        check_certificate(s, orb)
+    # the orbit reachable from -1 is the same; from 1 too
+    assert optimal_orbit(s, reachable_from=1).pairs == ((0, 1), (1, 0))
+    # float mode
+    fs = motivating_example(0.5)
+    f = optimal_orbit(fs)
+    assert f.mean_cost == pytest.approx(0.75) and f.pairs == ((0, 1), (1, 0))
+
+
+def test_negated_costs_give_maximum_mean_cycle():
+    s = motivating_example()
+    neg = FiniteSystem.from_arrays(s.tails, s.heads, np.array([-c for c in s.costs], dtype=object),
+                                   input=s.inputs, labels=s.states)
+    orb = optimal_orbit(neg)
+    assert orb.mean_cost == -1 and orb.pairs in (((-1, -1),),)  # self-loop at -1 (mean 1) beats 3/4
+    negf = FiniteSystem.from_arrays(s.tails, s.heads, -np.asarray(s.costs, dtype=float), input=s.inputs,
+                                    labels=s.states)
+    assert optimal_orbit(negf).mean_cost == -1.0
+
+
+def test_ties_two_optimal_orbits():
+    # two self-loops of cost 0 and a 2-cycle of mean 0: three optimal orbits
+    s = FiniteSystem.from_transitions([("a", 0, "a", 0), ("a", 1, "b", 1), ("b", 0, "a", -1), ("b", 1, "b", 0)])
+    orb = optimal_orbit(s)
+    assert orb.mean_cost == 0 and not orb.unique
+    assert orb.critical.all()
+    assert orb.pairs == (("a", 0),)  # lowest-index core state, first-listed core transition
+    assert optimal_orbit(s, method="karp").mean_cost == 0
+
+
+def test_parallel_transitions_are_distinct_orbits():
+    s = FiniteSystem.from_transitions([(0, "u", 1, 1), (0, "v", 1, 1), (1, 0, 0, 1)])
+    orb = optimal_orbit(s)
+    assert orb.mean_cost == 1 and orb.inputs == ("u", 0) and not orb.unique
+    s2 = FiniteSystem.from_transitions([(0, "u", 1, 1), (0, "v", 1, 2), (1, 0, 0, 1)])
+    o2 = optimal_orbit(s2)
+    assert o2.unique and o2.inputs == ("u", 0)
+
+
+def test_dead_ends_and_components():
+    # 0 -> 1 -> 2 (dead end); 3 <-> 4 cycle; 5 self-loop cheap but only reachable from 5
+    s = FiniteSystem.from_transitions([
+        (0, 0, 1, -10), (1, 0, 2, -10), (0, 1, 3, 0), (3, 0, 4, 2), (4, 0, 3, 2), (5, 0, 5, 1)])
+    orb = optimal_orbit(s)
+    assert orb.mean_cost == 1 and orb.states == (5,)
+    assert not orb.considered[s.index(2)] and not orb.considered[s.index(1)]
+    assert optimal_orbit(s, reachable_from=0).states == (3, 4)
+    with pytest.raises(ValueError, match="no cycle reachable from 1"):
+        optimal_orbit(s, reachable_from=1)
+
+
+def test_errors():
+    s = FiniteSystem.from_transitions([(0, 0, 1, 1)])
+    with pytest.raises(ValueError, match="no cycle"):
+        optimal_orbit(s)
+    with pytest.raises(ValueError, match="method='bellman'"):
+        optimal_orbit(motivating_example(), method="bellman")
+    with pytest.raises(ValueError, match="unknown state 7"):
+        optimal_orbit(motivating_example(), reachable_from=7)
+    with pytest.raises(TypeError, match="FiniteSystem"):
+        optimal_orbit("not a system")
+    with pytest.raises(ValueError, match="max_period"):
+        orbit_costs(motivating_example(), 0)
+    with pytest.raises(ValueError, match="outside"):
+        orbit_costs(motivating_example(), 2).mean_cost(3)
+
+
+def test_orbit_is_frozen_and_hashable():
+    orb = optimal_orbit(motivating_example())
+    assert isinstance(orb, Orbit)
+    with pytest.raises(AttributeError):
+        orb.period = 3
+    hash(orb)
+    assert orb == optimal_orbit(motivating_example())
+    with pytest.raises(ValueError):
+        orb.critical[0] = True
+
+
+def test_long_chain_and_big_float_system():
+    # a long chain into a cycle exercises the pruning rounds and deep policy trees
+    n = 3000
+    src = np.concatenate([np.arange(n - 1), [n - 1, n - 1]])
+    dst = np.concatenate([np.arange(1, n), [n - 1, 0]])
+    cost = np.concatenate([np.zeros(n - 1), [1.0, 0.0]])
+    s = FiniteSystem.from_arrays(src, dst, cost, input=np.concatenate([np.zeros(n - 1, int), [0, 1]]))
+    orb = optimal_orbit(s)
+    assert orb.mean_cost == 0.0 and orb.period == n
+    assert optimal_orbit(s, method="karp").period == n
+    # random float system: Howard vs Karp
+    rng = np.random.default_rng(0)
+    m, d = 400, 4
+    s = FiniteSystem.from_arrays(np.repeat(np.arange(m), d), rng.integers(0, m, m * d), rng.random(m * d),
+                                 input=np.tile(np.arange(d), m))
+    h, k = optimal_orbit(s), optimal_orbit(s, method="karp")
+    assert abs(h.mean_cost - k.mean_cost) < 1e-12
+    if h.unique:
+        assert h.positions == k.positions
+
+
+def test_orbit_costs_motivating_and_multi_lap():
+    oc = orbit_costs(motivating_example(), 6)
+    assert list(oc.mean_costs) == [1, Fraction(3, 4), 1, Fraction(3, 4), 1, Fraction(3, 4)]
+    assert oc.walks[3] == ((0, 1, 0, 1), (1, 0, 1, 0))
+    assert oc.best_period == 2
+    # no closed walk of odd length in a bipartite 2-cycle
+    s = FiniteSystem.from_transitions([(0, 0, 1, 1), (1, 0, 0, 2)])
+    oc = orbit_costs(s, 3)
+    assert oc.mean_costs[0] == math.inf and oc.mean_costs[1] == Fraction(3, 2) and oc.walks[2] is None
