@@ -1,0 +1,192 @@
+"""Search random systems for counterexamples to what the paper proves or conjectures.
+
+Uses the public hypothesis strategies of :mod:`finite_empc.strategies` (a
+``@given`` property run programmatically: hypothesis draws the systems and,
+once one qualifies, shrinks it to a small one) and the checks of
+:mod:`finite_empc.theory`. Three questions, each within horizons ``1..H``:
+
+(a) Does the *strong* turnpike fail for LDE-MPC? The commented remark after
+    Example 'Harmonic oscillator' conjectures ``N - Q_eps(N, x)`` stays
+    bounded. A system qualifies when ``max_x (N - Q)`` at the last horizon
+    exceeds every value of the first half of the range by ``--growth``.
+(b) Does LDE-MPC need a much longer horizon than undiscounted MPC? The least
+    horizon from which ``J_av(x, mu_N) = l*`` for every ``x`` (and every larger
+    tabled horizon, with at least ``p*`` of them) is compared; a system
+    qualifies when the linear one is ``--gap`` larger (or never reached
+    while the undiscounted one is).
+(c) Does practical stability fail for a non-minimal optimal orbit (the
+    remark closing Section 'Practical asymptotic stability', repeated in the
+    conclusion)? Systems with a planted figure-8 orbit; a system qualifies
+    when the closed loop is not practically stable (discrete distance) at
+    each of the last three horizons.
+
+Anything found is printed as transitions that can be pasted into a test. A
+finite search that finds nothing proves nothing; the script says how long it
+searched and how many systems it examined.
+
+Usage::
+
+    python examples/search_counterexamples.py               # all three, about 90 s
+    python examples/search_counterexamples.py --only b --budget 300 --horizon 40
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import seed as hypothesis_seed
+
+from finite_empc import solve
+from finite_empc.strategies import dissipative_systems
+from finite_empc.theory import average_performance, practical_stability, strong_turnpike_constant
+
+
+class Found(Exception):
+    """Raised inside the property when a system qualifies (hypothesis then shrinks it)."""
+
+    def __init__(self, example, details):
+        super().__init__(details)
+        self.example = example
+        self.details = details
+
+
+class BudgetExhausted(Exception):
+    """Raised once the time budget is spent and nothing was found."""
+
+
+def settles(report, p):
+    """Least tabled N with value 0 from there on, counting only if at least p + 1 tabled horizons are 0."""
+    z = report.zero_from
+    if z is None or report.horizons[-1] - z < p:
+        return None
+    return z
+
+
+def question_a(ex, H, opts):
+    sol = solve(ex.system, H)
+    r = strong_turnpike_constant(sol, ex.orbit, 0.5, trajectories="all")
+    per = r.per_horizon
+    early = max(per[: H // 2])
+    if per[-1] >= early + opts.growth:
+        return f"max_x (N - Q) per horizon N = 1..{H} (worst optimal trajectory): {list(per)}"
+    return None
+
+
+def question_b(ex, H, opts):
+    p = ex.orbit.period
+    lin = settles(average_performance(solve(ex.system, H), ex.mean_cost), p)
+    und = settles(average_performance(solve(ex.system, H, "undiscounted"), ex.mean_cost), p)
+    if und is None:
+        return None
+    if (lin is None and H + 1 - und >= opts.gap) or (lin is not None and lin - und >= opts.gap):
+        return (f"J_av = l* from N = {lin if lin is not None else f'> {H}'} (linear) but already from N = {und} "
+                f"(undiscounted)")
+    return None
+
+
+def question_c(ex, H, opts):
+    sol = solve(ex.system, H)
+    r = practical_stability(sol, ex.orbit, ex.storage)
+    if not any(r.stable[-3:]):
+        return (f"not practically stable at N = {list(r.horizons[-3:])}: {r.failures[-1]}; "
+                f"delta_1(N) for the last horizons: {[str(v) for v in r.delta_1.values[-3:]]}")
+    return None
+
+
+QUESTIONS = {
+    "a": ("strong turnpike fails for LDE-MPC", question_a, dict(minimal=True)),
+    "b": ("LDE-MPC needs a much longer horizon than undiscounted MPC", question_b, dict(minimal=True)),
+    "c": ("practical stability fails for a non-minimal optimal orbit", question_c, dict(minimal=False)),
+}
+
+
+def search(key, budget, opts):
+    """Run one question for about ``budget`` seconds; returns ``(example or None, details, examined, seconds)``.
+
+    Hypothesis shrinks a qualifying system for at most a quarter of ``budget``
+    more; the smallest qualifying system seen is returned. To stop at the
+    budget, the property raises once and then passes, so that hypothesis
+    ends quickly (its final report, a "flaky" error, is swallowed here).
+    """
+    title, check, kw = QUESTIONS[key]
+    strategy = dissipative_systems(max_states=opts.max_states, max_out_degree=opts.max_out_degree, **kw)
+    start = time.monotonic()
+    state = {"examined": 0, "last": None, "stop": False, "shrink_until": None}
+
+    @settings(max_examples=opts.max_examples, deadline=None, database=None, print_blob=False,
+              phases=[Phase.generate, Phase.shrink], suppress_health_check=list(HealthCheck))
+    @given(strategy)
+    def prop(ex):
+        now = time.monotonic()
+        if state["stop"] or (state["shrink_until"] is not None and now > state["shrink_until"]):
+            return  # out of time: let hypothesis finish
+        if state["last"] is None and now - start > budget:
+            state["stop"] = True
+            raise BudgetExhausted()
+        state["examined"] += 1
+        details = check(ex, opts.horizon, opts)
+        if details is not None:
+            if state["shrink_until"] is None:
+                state["shrink_until"] = now + max(2.0, budget / 4)
+            state["last"] = (ex, details)  # hypothesis only reports smaller examples from here on
+            raise Found(ex, details)
+
+    if opts.seed is not None:
+        prop = hypothesis_seed(opts.seed)(prop)
+    try:
+        prop()
+    except Exception:  # Found, BudgetExhausted, hypothesis' flaky report after a stop, or a group of them
+        if state["last"] is None and not state["stop"]:
+            raise
+    secs = time.monotonic() - start
+    if state["last"] is None:
+        return None, None, state["examined"], secs
+    ex, details = state["last"]
+    return ex, details, state["examined"], secs
+
+
+def show(ex) -> str:
+    """The system as paste-able Python."""
+    rows = ",\n    ".join(repr(t) for t in ex.system.transitions)
+    return (f"from fractions import Fraction\nfrom finite_empc import FiniteSystem\n"
+            f"system = FiniteSystem.from_transitions([\n    {rows},\n], states={list(ex.system.states)!r})\n"
+            f"# planted orbit: states {ex.orbit.states}, inputs {ex.orbit.inputs}, l* = {ex.mean_cost!r}\n"
+            f"storage = {ex.storage!r}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--only", choices=sorted(QUESTIONS), action="append", help="question(s) to search (default all)")
+    ap.add_argument("--budget", type=float, default=90.0, help="total search time in seconds (default 90)")
+    ap.add_argument("--horizon", type=int, default=24, help="largest horizon H (default 24)")
+    ap.add_argument("--max-states", type=int, default=6, help="largest number of states (default 6)")
+    ap.add_argument("--max-out-degree", type=int, default=3)
+    ap.add_argument("--max-examples", type=int, default=100_000, help="cap on systems per question")
+    ap.add_argument("--growth", type=int, default=2, help="(a): required growth of max_x (N - Q)")
+    ap.add_argument("--gap", type=int, default=4, help="(b): required horizon gap")
+    ap.add_argument("--seed", type=int, default=None, help="hypothesis seed (default random)")
+    opts = ap.parse_args(argv)
+    keys = opts.only or sorted(QUESTIONS)
+    total = time.monotonic()
+    for k, key in enumerate(keys):
+        title, _, _ = QUESTIONS[key]
+        # what is left, shared by the questions left; 4/5 of it to search, the rest to shrink a find
+        share = max(0.0, opts.budget - (time.monotonic() - total)) / (len(keys) - k)
+        ex, details, examined, secs = search(key, 0.8 * share, opts)
+        print(f"({key}) {title}: searched {secs:.1f} s, {examined} systems, horizons 1..{opts.horizon}, "
+              f"up to {opts.max_states} states")
+        if ex is None:
+            print("    nothing found")
+        else:
+            print(f"    FOUND (shrunk): {details}")
+            print("    " + show(ex).replace("\n", "\n    "))
+        sys.stdout.flush()
+    print(f"total {time.monotonic() - total:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
