@@ -2,15 +2,33 @@
 
 * :func:`motivating_example`: Example 'Motivating example' (Müller and Grüne's
   Example 4), exact.
+* :func:`harmonic_oscillator`: Example 'Harmonic oscillator' on a uniform grid
+  (rule *inner* of :mod:`finite_empc.grid`: every grid cycle is a feasible
+  orbit, ``l*_grid >= l*``); :func:`oscillator_initial_states` gives the
+  paper's ``x0^1, x0^2, x0^3``, :func:`oscillator_matrices` the exact
+  discretisation.
+* :func:`economic_growth`: Example 'Economic growth' (``x+ = u``,
+  ``l = -log(5 x^0.34 - u)``, ``X = [0.1, 10]``) on a graded grid around the
+  optimal steady state :data:`GROWTH_STEADY_STATE`.
 """
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
+
+import numpy as np
 
 from .system import FiniteSystem
 
-__all__ = ["motivating_example"]
+__all__ = [
+    "motivating_example",
+    "harmonic_oscillator",
+    "oscillator_initial_states",
+    "oscillator_matrices",
+    "economic_growth",
+    "GROWTH_STEADY_STATE",
+]
 
 
 def motivating_example(eps=Fraction(1, 2)) -> FiniteSystem:
@@ -33,3 +51,164 @@ def motivating_example(eps=Fraction(1, 2)) -> FiniteSystem:
     [(-1, -1, -1, Fraction(1, 1)), (-1, 0, 0, Fraction(1, 1)), (0, 1, 1, Fraction(0, 1)), (1, 0, 0, Fraction(3, 2))]
     """
     return FiniteSystem.from_transitions([(-1, -1, -1, 1), (-1, 0, 0, 1), (0, 1, 1, 0), (1, 0, 0, 1 + eps)])
+
+
+# ---------------------------------------------------------------- gridded examples
+def oscillator_matrices(w0: float = 2 * math.pi / 6, h: float = 1.0):
+    """``(A, B)`` of the exactly discretised oscillator ``xdot = [[0, -w0], [w0, 0]] x + u``.
+
+    ``A = [[c, -s], [s, c]]`` and ``B = (1/w0) [[s, c - 1], [1 - c, s]]`` with
+    ``c = cos(h w0)``, ``s = sin(h w0)`` (Example 'Harmonic oscillator').
+
+    Examples
+    --------
+    >>> A, B = oscillator_matrices()
+    >>> np.round(A, 4).tolist()
+    [[0.5, -0.866], [0.866, 0.5]]
+    """
+    c, s = math.cos(h * w0), math.sin(h * w0)
+    A = np.array([[c, -s], [s, c]])
+    B = np.array([[s, c - 1.0], [1.0 - c, s]]) / w0
+    return A, B
+
+
+def oscillator_initial_states(w0: float = 2 * math.pi / 6, u_max: float = 0.1) -> dict:
+    """The paper's initial states of Example 'Harmonic oscillator'.
+
+    ``"x0^1" = (u_max/w0)(-1, -1)`` (a steady state at a corner of the box of
+    steady states), ``"x0^2" = (0.1, 0)`` and ``"x0^3" = 2 x0^2 - x0^1``.
+
+    Examples
+    --------
+    >>> {k: np.round(v, 4).tolist() for k, v in oscillator_initial_states().items()}
+    {'x0^1': [-0.0955, -0.0955], 'x0^2': [0.1, 0.0], 'x0^3': [0.2955, 0.0955]}
+    """
+    x1 = (u_max / w0) * np.array([-1.0, -1.0])
+    x2 = np.array([0.1, 0.0])
+    return {"x0^1": x1, "x0^2": x2, "x0^3": 2 * x2 - x1}
+
+
+def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h: float = 1.0,
+                        x_max: float = 1.0, u_max: float = 0.1, extra=((), ()), tol: float = 1e-9,
+                        atol: float = 1e-9, rtol: float = 1e-9):
+    """Example 'Harmonic oscillator' on a uniform grid (rule *inner*).
+
+    ``x+ = A x + B u`` (see :func:`oscillator_matrices`, ``w0 = 2 pi/6``,
+    ``h = 1``), ``||x||_inf <= x_max = 1``, ``||u||_inf <= u_max = 0.1``,
+    ``l(x, u) = x_1^3`` (stored once per state, in
+    :attr:`~finite_empc.grid.GriddedSystem.state_costs`).
+
+    The grid is uniform per axis, aligned so that the three initial states of
+    :func:`oscillator_initial_states` lie exactly on it, plus the box edges
+    ``+-x_max`` on each axis (the optimal orbit touches ``x_1 = -1``). The
+    offsets of ``x0^2`` from ``x0^1`` are ``D_1 = 0.1 + u_max/w0`` along ``x_1``
+    and ``D_2 = u_max/w0`` along ``x_2``; axis ``j`` uses the spacing
+    ``D_j/k_j`` with ``k_j = round(D_j/spacing)`` (``x0^3 = 2 x0^2 - x0^1`` is
+    then on the grid too). The default ``spacing=0.01`` gives spacings
+    ``(0.00977, 0.00955)``, a ``207 x 211`` grid, 40,566 states after
+    pruning and 1.43e7 transitions (built in about 3 s, 0.7 GB peak). The inner rule makes
+    every transition a feasible move (input bounds relaxed by ``tol = 1e-9``),
+    so the grid's ``l*`` is an upper bound on the paper's ``l* = -0.2056157``
+    and every grid closed loop is a feasible closed loop of the continuous
+    system.
+
+    Parameters
+    ----------
+    spacing : float
+        Wanted grid spacing (rounded per axis as above; see ``system.spacing``).
+    w0, h, x_max, u_max : float
+        The paper's parameters.
+    extra : pair of sequences of float
+        Extra points for the ``x_1`` and the ``x_2`` axis, e.g. the coordinates
+        of a refined orbit (:func:`finite_empc.grid.axis_points` of a
+        :func:`~finite_empc.grid.refine_orbit` result): then that continuous
+        orbit is a grid cycle and ``l*_grid`` is ``l*`` up to ``tol``.
+    tol : float
+        Tolerance on the input bounds.
+    atol, rtol : float
+        Tie tolerance of the float-mode system.
+
+    Returns
+    -------
+    GriddedSystem
+        Labels ``0..n-1``; ``system.coordinates``, ``system.locate(point)``;
+        ``system.spacing`` is the pair of spacings used.
+
+    Examples
+    --------
+    >>> s = harmonic_oscillator(spacing=0.1)
+    >>> all(np.allclose(s.coordinates[s.locate(x)], x, rtol=0, atol=1e-12)
+    ...     for x in oscillator_initial_states().values())
+    True
+    """
+    from .grid import Grid, inner_linear_system, uniform_axis
+
+    if not spacing > 0:
+        raise ValueError(f"spacing={spacing!r}: expected > 0")
+    x0 = oscillator_initial_states(w0, u_max)
+    offsets = (0.1 + u_max / w0, u_max / w0)
+    steps = tuple(D / max(1, int(round(D / spacing))) for D in offsets)
+    if len(extra) != 2:
+        raise ValueError(f"extra: expected a pair (points of axis x_1, points of axis x_2), got {len(extra)} items")
+    axes = [uniform_axis(-x_max, x_max, spacing=st, align=x0["x0^1"][j], include_ends=True,
+                         extra=np.clip(np.asarray(extra[j], dtype=float), -x_max, x_max))
+            for j, st in enumerate(steps)]
+    A, B = oscillator_matrices(w0, h)
+    system = inner_linear_system(Grid.from_axes(*axes), A, B, input_lo=-u_max, input_hi=u_max,
+                                 state_cost=lambda x: x[:, 0] ** 3, tol=tol, atol=atol, rtol=rtol)
+    system.spacing = steps
+    return system
+
+
+#: Optimal steady state of Example 'Economic growth': ``argmax 5 x^0.34 - x = 1.7**(1/0.66)``.
+GROWTH_STEADY_STATE = 1.7 ** (1 / 0.66)
+
+
+def economic_growth(first_step: float = 1e-9, ratio: float = 1.06, *, lo: float = 0.1, hi: float = 10.0,
+                    atol: float = 0.0, rtol: float = 0.0):
+    """Example 'Economic growth' on a graded 1-D grid (rule *inner*, ``x+ = u``).
+
+    ``x+ = u``, ``l(x, u) = -log(5 x^0.34 - u)``, ``X = [0.1, 10]`` (the
+    paper's ``N = 1`` values pin the lower bound: ``mu_1`` drives ``x`` to
+    ``0.1``), and the pair ``(x, u)`` is admissible iff ``u in X`` and
+    ``5 x^0.34 - u > 0``. The grid (:func:`~finite_empc.grid.graded_axis`) is
+    geometric around the optimal steady state ``x_s = 1.7^(1/0.66) = 2.2344``
+    (on the grid, so ``l*_grid = l* = -log(5 x_s^0.34 - x_s)``), with steps
+    ``first_step * ratio**k`` away from it: relative resolution ``ratio - 1``
+    at every distance from ``x_s``, which the ``J_av - l* ~ 1e-9`` of the
+    paper's Fig. 'conv_speed' needs. Defaults give 665 states and 4.3e5
+    transitions. The tie tolerance is zero (only equal floats tie): the
+    value differences that decide ``J_av - l* ~ 1e-14`` at ``N = 15`` are far
+    below the default ``1e-9`` (with ``1e-13`` the closed loop stalls at
+    ``2e-13``).
+
+    Parameters
+    ----------
+    first_step, ratio : float
+        Grading of the grid around ``x_s``.
+    lo, hi : float
+        The state box ``X``.
+    atol, rtol : float
+        Tie tolerance of the float-mode system.
+
+    Returns
+    -------
+    GriddedSystem
+
+    Examples
+    --------
+    >>> s = economic_growth(first_step=1e-3, ratio=1.5)
+    >>> s.n_states, float(s.coordinates[s.locate([2.234])][0]) == GROWTH_STEADY_STATE
+    (40, True)
+    """
+    from .grid import Grid, graded_axis, inner_linear_system
+
+    axis = graded_axis(lo, hi, GROWTH_STEADY_STATE, first_step=first_step, ratio=ratio)
+
+    def cost(x, u):
+        return -np.log(5 * x[:, 0] ** 0.34 - u[:, 0])
+
+    system = inner_linear_system(Grid.from_axes(axis), [[0.0]], [[1.0]], input_lo=lo, input_hi=hi, cost=cost,
+                                 admissible=lambda x, u: 5 * x[:, 0] ** 0.34 - u[:, 0] > 0, tol=0.0,
+                                 atol=atol, rtol=rtol)
+    return system
