@@ -3,19 +3,32 @@
 The paper's numbers are copied from its figure files into
 ``finite_empc/paper_data/*.csv`` (each file names its source).
 
-So far: Fig. 'fig_motiv_exmp' (:func:`motivating_comparison`), exact.
+* Fig. 'fig_motiv_exmp': exact, from the motivating example
+  (:func:`motivating_comparison`).
+* Fig. 'optimal_period_length': ``l^p(Pi^p)`` on a coarse oscillator grid.
+* Figs. 'ss', 'aap', 'tp': the oscillator on the main grid (undiscounted
+  closed loops for ``N = 27``; ``J_av - l*`` and ``J^tr`` of the three schemes
+  for ``N = 2..50``).
+* Fig. 'conv_speed': economic growth, ``J_av - l*`` of LDE-MPC and
+  undiscounted MPC up to ``N = 10^4`` with the log-log slope.
+
+:func:`reproduce` runs them all and writes CSVs, PNGs and ``REPORT.md``;
+``finite-empc paper --out DIR`` calls it.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 import sys
 import time
 from dataclasses import dataclass
 from fractions import Fraction
 from importlib import resources
 from pathlib import Path
+
+import numpy as np
 
 from .dp import cost
 from .models import motivating_example
@@ -91,6 +104,7 @@ class _Run:
         self.quality = quality
         self.log = log
         self.sections: list[str] = []
+        self.notes: list[str] = []
         self.files: list[str] = []
         self.t0 = time.perf_counter()
         try:
@@ -161,7 +175,323 @@ def _fig_motiv_exmp(run: _Run):
     )
 
 
-FIGURES = [_fig_motiv_exmp]
+#: Grid settings per quality. ``aligned``: add the refined continuous orbit's
+#: coordinates to the grid axes (needs scipy), so that the optimal orbit is a
+#: grid cycle and ``l*_grid = l*`` up to the refinement's accuracy.
+QUALITY = {
+    "quick": dict(spacing=0.048, aligned=False, period_spacing=0.048, max_period=24, growth=(1e-8, 1.15),
+                  convergence=(), growth_max_N=1000),
+    "default": dict(spacing=0.01, aligned=True, period_spacing=0.048, max_period=100, growth=(1e-9, 1.06),
+                    convergence=(0.048, 0.02, 0.01), growth_max_N=10000),
+    "fine": dict(spacing=0.0052, aligned=True, period_spacing=0.03, max_period=100, growth=(1e-10, 1.03),
+                 convergence=(0.048, 0.02, 0.01, 0.0052), growth_max_N=10000),
+}
+
+#: The paper's l* of Example 'Harmonic oscillator' (mean cost of its orbit in Fig. 'ss').
+PAPER_LSTAR = -0.2056157
+
+
+def _g(v, digits=4):
+    return "-" if v is None else f"{float(v):.{digits}g}"
+
+
+def _oscillator_grid(run: _Run, spacing: float, aligned: bool):
+    """The oscillator grid and a note on how it was made (aligned: the refined orbit's points added)."""
+    from .models import harmonic_oscillator
+
+    if not aligned:
+        return harmonic_oscillator(spacing), "plain uniform grid"
+    try:
+        from .grid import axis_points, refine_orbit
+        from .orbits import optimal_orbit
+
+        coarse = harmonic_oscillator(0.04)
+        ref = refine_orbit(coarse, optimal_orbit(coarse))
+    except ImportError:
+        run.notes.append("scipy is not installed (`pip install 'finite_empc[refine]'`): the oscillator grid is "
+                         "a plain uniform grid, without the refined orbit's points.")
+        return harmonic_oscillator(spacing), "plain uniform grid (scipy missing, no refined points)"
+    return (harmonic_oscillator(spacing, extra=axis_points(ref)),
+            f"uniform grid plus the coordinates of the orbit refined from a 0.04 grid (refined l* = {ref.mean_cost:.9f})")
+
+
+def _fig_optimal_period_length(run: _Run):
+    from .models import harmonic_oscillator
+    from .orbits import orbit_costs
+
+    q = QUALITY[run.quality]
+    t = time.perf_counter()
+    s = harmonic_oscillator(q["period_spacing"])
+    P = q["max_period"]
+    run.say(f"Fig. optimal_period_length: l^p for p = 1..{P} on a {s.n_states}-state grid (spacing {q['period_spacing']})")
+    oc = orbit_costs(s, P)
+    costs = [float(c) for c in oc.mean_costs]
+    paper = paper_series("optimal_period_length")["l_p"]
+    pp = dict(zip([int(p) for p in paper[0]], paper[1]))
+    run.write_csv("optimal_period_length.csv", ["p", "l_p_grid", "l_p_paper"],
+                  [(p, c, pp.get(p)) for p, c in zip(oc.periods, costs)])
+    if run.plt is not None:
+        from .plot import plot_orbit_costs
+
+        run.save(plot_orbit_costs(oc.periods, costs, paper=paper), "optimal_period_length.png")
+    best = next(int(p) for p, c in zip(oc.periods, costs) if c <= min(costs) + 1e-12)
+    sixes = [p for p in oc.periods if p % 6 == 0]
+    at_min = all(abs(costs[p - 1] - min(costs)) <= 1e-12 for p in sixes)
+    rows = "\n".join(f"| {p} | {costs[p - 1]:.6f} | {_g(pp.get(p), 7)} |" for p in (1, 2, 3, 5, 6, 7, 12, 13) if p <= P)
+    run.sections.append(
+        "## Fig. 'optimal_period_length' (oscillator, l^p by period)\n\n"
+        f"Grid: spacing {q['period_spacing']} ({s.n_states} states, {s.n_transitions} transitions, inner rule), "
+        f"p = 1..{P}, exact minimum over closed walks of length p on the grid ({time.perf_counter() - t:.1f} s). "
+        + ("" if P >= 100 else f"The paper goes to p = 100; `--quick` stops at {P}. ")
+        + "A coarse grid is used for this figure because `orbit_costs` costs grow quickly with the grid "
+        "(see docs/orbits.md).\n\n"
+        "| p | l^p grid | l^p paper |\n|---|---|---|\n" + rows + "\n\n"
+        f"Least l^p at p = {best} (paper: p* = 6); every multiple of 6 attains the minimum: {at_min}. "
+        "Grid values lie above the paper's (the inner rule gives upper bounds; the gap is the grid's "
+        "discretisation error and shrinks with the spacing).\n")
+
+
+def _oscillator_figures(run: _Run):
+    from .closed_loop import closed_loop, horizon_sweep
+    from .dp import solve
+    from .grid import refine_orbit
+    from .models import oscillator_initial_states
+    from .orbits import optimal_orbit
+
+    q = QUALITY[run.quality]
+    t0 = time.perf_counter()
+    run.say(f"oscillator: building the grid (spacing {q['spacing']})")
+    s, how = _oscillator_grid(run, q["spacing"], q["aligned"])
+    x0 = {k: s.locate(v) for k, v in oscillator_initial_states().items()}
+    run.say(f"oscillator: {s.n_states} states, {s.n_transitions} transitions; optimal orbit")
+    orbit = optimal_orbit(s, reachable_from=x0["x0^1"])
+    lstar = float(orbit.mean_cost)
+    try:
+        ref = refine_orbit(s, orbit)
+        refined = ref.mean_cost
+    except ImportError:
+        refined = None
+    run.say("oscillator: DP to N = 50 (undiscounted and linear)")
+    sols = (solve(s, 50, "undiscounted"), solve(s, 50, "linear"))
+    run.say("oscillator: closed loops of the three schemes, N = 2..50")
+    schemes = [("undiscounted", "undiscounted", 1), ("linear", "linear", 1), ("pstep", "undiscounted", 6)]
+    tab = horizon_sweep(s, x0["x0^1"], range(2, 51), schemes, mean_cost=orbit, p=6, solutions=sols)
+    loops = {k: closed_loop(s, x0[k], horizon=27, discount="undiscounted", steps=60, solution=sols[0], mean_cost=orbit)
+             for k in ("x0^1", "x0^2", "x0^3")}
+    elapsed = time.perf_counter() - t0
+    orbit_xy = s.coordinates[[s.index(v) for v in orbit.states]]
+
+    # Fig. 'ss'
+    rows = []
+    for k, cl in loops.items():
+        for t, x in enumerate(cl.states):
+            rows.append((k, t, *s.coordinates[s.index(x)]))
+    rows += [("orbit", t, *xy) for t, xy in enumerate(orbit_xy)]
+    run.write_csv("ss.csv", ["series", "t", "x1", "x2"], rows)
+    if run.plt is not None:
+        from .plot import plot_trajectories
+
+        ax = plot_trajectories([s.coordinates[[s.index(x) for x in cl.states]] for cl in loops.values()],
+                               [f"from $x_0^{k[-1]}$" for k in loops], orbit_xy, box=1.05)
+        ax.set_title("undiscounted MPC, N = 27")
+        run.save(ax, "ss.png")
+    paper_orbit = np.array(paper_series("ss")["orbit"]).T
+    dist = max(float(np.abs(orbit_xy - p).max(axis=1).min()) for p in paper_orbit)
+
+    def behaviour(cl):
+        ex = float(cl.excess_average_cost)
+        if cl.period == 1 and cl.transient_length == 0:
+            return f"stays at its initial state forever (J_av - l* = {ex:.4g})"
+        if abs(ex) <= 1e-9:
+            return f"reaches the optimal grid orbit after {cl.transient_length} steps"
+        return f"ends in a {cl.period}-periodic cycle after {cl.transient_length} steps, J_av - l* = {ex:.3g}"
+
+    paper_says = {"x0^1": "stays at x0^1", "x0^2": "trapped in a 6-periodic orbit around x0^1",
+                  "x0^3": "finds the optimal orbit"}
+    ss_rows = "\n".join(f"| {k} | {behaviour(cl)} | {paper_says[k]} |" for k, cl in loops.items())
+
+    # Figs. 'aap' and 'tp'
+    names = {"undiscounted": "undiscounted", "linear": "linear", "pstep": "pstep"}
+    aap = paper_series("aap")
+    tp = paper_series("tp")
+    table = {}
+    for r in tab:
+        table[(str(r["scheme"]), int(r["horizon"]))] = r
+    out_rows = []
+    for N in range(2, 51):
+        row = [N]
+        for key in names:
+            r = table[(key, N)]
+            pa = dict(zip(map(int, aap[key][0]), aap[key][1])).get(N)
+            pt = dict(zip(map(int, tp[key][0]), tp[key][1])).get(N)
+            row += [float(r["excess"]), pa, float(r["transient"]), pt]
+        out_rows.append(row)
+    header = ["N"] + [f"{k}_{q_}" for k in names for q_ in ("Jav_minus_lstar", "Jav_paper", "Jtr", "Jtr_paper")]
+    run.write_csv("aap_tp.csv", header, out_rows)
+    if run.plt is not None:
+        from .plot import plot_sweep
+
+        series = {k: (list(range(2, 51)), [float(table[(k, N)]["excess"]) for N in range(2, 51)]) for k in names}
+        run.save(plot_sweep(series, r"$J_\infty^{\mathrm{av}}(x_0^1,\mu) - \ell^\star_{\mathrm{grid}}$",
+                            paper={k: aap[k] for k in names}), "aap.png")
+        series = {k: (list(range(2, 51)), [float(table[(k, N)]["transient"]) for N in range(2, 51)]) for k in names}
+        run.save(plot_sweep(series, r"$J^{\mathrm{tr}}(x_0^1,\mu)$", paper={k: tp[k] for k in names}), "tp.png")
+
+    def ex(k, N):
+        return float(table[(k, N)]["excess"])
+
+    def tr(k, N):
+        return float(table[(k, N)]["transient"])
+
+    stay = float(s.state_costs[x0["x0^1"]]) - lstar
+    stays = [N for N in range(2, 51) if abs(ex("undiscounted", N) - stay) < 1e-9]
+    paper_stays = [N for N in range(2, 51) if N == 3 or (N >= 15 and N % 6 == 3)]
+    lde_opt = [N for N in range(2, 51) if abs(ex("linear", N)) <= 1e-9]
+    lde_bad = [N for N in range(15, 51) if N not in lde_opt]
+    pst_opt = [N for N in range(6, 51) if abs(ex("pstep", N)) <= 1e-9]
+    tpl = dict(zip(map(int, tp["linear"][0]), tp["linear"][1]))
+    dev = {N: abs(tr("linear", N) - tpl[N]) for N in range(15, 51)}
+    worst_N = max(dev, key=dev.get)
+    best_tr = [N for N in range(14, 51) if tr("linear", N) <= min(tr("undiscounted", N), tr("pstep", N)) + 1e-12]
+    sel = (2, 3, 6, 9, 12, 15, 21, 27, 33, 45, 50)
+    sel_rows = "\n".join(
+        f"| {N} | {_g(ex('undiscounted', N))} | {_g(dict(zip(map(int, aap['undiscounted'][0]), aap['undiscounted'][1])).get(N))} "
+        f"| {_g(ex('linear', N))} | {_g(dict(zip(map(int, aap['linear'][0]), aap['linear'][1])).get(N))} "
+        f"| {_g(ex('pstep', N))} | {_g(dict(zip(map(int, aap['pstep'][0]), aap['pstep'][1])).get(N))} "
+        f"| {tr('undiscounted', N):.4f} | {_g(dict(zip(map(int, tp['undiscounted'][0]), tp['undiscounted'][1])).get(N))} "
+        f"| {tr('linear', N):.4f} | {_g(tpl.get(N))} "
+        f"| {tr('pstep', N):.4f} | {_g(dict(zip(map(int, tp['pstep'][0]), tp['pstep'][1])).get(N))} |" for N in sel)
+    # the paper's N = 9 undiscounted result in the light of the exact grid optimum
+    a, c, prev = sols[0].stage(9, 0)
+    i1 = x0["x0^1"]
+    lo, hi = s.indptr[i1], s.indptr[i1 + 1]
+    cand = a * s.costs[lo:hi] + c * prev[s.heads[lo:hi]]
+    wait = s.heads[lo:hi] == i1
+    margin9 = float(cand[~wait].min() - cand[wait].min()) if wait.any() else float("nan")
+    run.sections.append(
+        "## Example 'Harmonic oscillator' on the grid (Figs. 'ss', 'aap', 'tp')\n\n"
+        f"Grid: {how}; spacing {tuple(round(h, 5) for h in s.spacing)}, {s.n_states} states, {s.n_transitions} "
+        f"transitions (inner rule: every grid move is a feasible move of the continuous system). "
+        f"Whole study (grid, orbit, two DP sweeps to N = 50, 3 x 49 closed loops, 3 loops for Fig. 'ss'): "
+        f"{elapsed:.1f} s.\n\n"
+        f"- optimal grid orbit: p*_grid = {orbit.period} (paper 6), l*_grid = {lstar:.7f} (paper {PAPER_LSTAR}; "
+        f"{100 * (lstar - PAPER_LSTAR) / abs(PAPER_LSTAR):+.2f} %), unique: {orbit.unique}; farthest paper orbit "
+        f"point from the grid orbit: {dist:.4f} (grid spacing {max(s.spacing):.4f}).\n"
+        + (f"- refined continuous l* (SLSQP from the grid orbit): {refined:.9f}, minus paper {refined - PAPER_LSTAR:+.1e}; "
+           f"gap l*_grid - l* = {lstar - refined:.2e}.\n" if refined is not None else "- refinement skipped (scipy missing).\n")
+        + "- `J_av - l*` below is measured against l*_grid, `J^tr` against l*_grid with p = 6 (T = 25..30).\n\n"
+        "### Fig. 'ss': undiscounted MPC, N = 27\n\n| from | grid | paper |\n|---|---|---|\n" + ss_rows + "\n\n"
+        "### Figs. 'aap' and 'tp'\n\n"
+        f"- undiscounted MPC stays at x0^1 forever for N in {stays} (paper: N = 3 and N >= 15 with N mod 6 = 3, "
+        f"i.e. {paper_stays}).\n"
+        f"- LDE-MPC reaches the optimal grid orbit (J_av = l*_grid to 1e-9) for N in {lde_opt}; "
+        + ("for every N >= 15, as in the paper." if not lde_bad else f"NOT for N in {lde_bad} of N >= 15 (the paper: every N >= 15).")
+        + f"\n- p*-step MPC (apply 6) reaches it for N in {pst_opt} (paper: all N >= 11).\n"
+        f"- LDE-MPC's J^tr minus the paper's for N >= 15: max |diff| = {dev[worst_N]:.4f} at N = {worst_N} "
+        "(target 0.03).\n"
+        f"- LDE-MPC has the best J^tr of the three schemes for N in {best_tr} (paper: every N >= 14).\n"
+        f"- N = 9, undiscounted, at x0^1: on the grid the best plan that waits beats the best plan that leaves by "
+        f"{margin9:.3e} (in J_9 units; > 0 means waiting is the exact grid optimum). The paper's MPC leaves x0^1 "
+        "at N = 9 (Fig. 'aap': J_av - l* = 2.3e-5); the exact grid solution waits there.\n\n"
+        "| N | J_av-l* und | paper | lin | paper | p*-step | paper | J^tr und | paper | lin | paper | p*-step | paper |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + sel_rows + "\n\n"
+        "Full table: `aap_tp.csv`.\n")
+
+
+def _grid_convergence(run: _Run):
+    """l*_grid and the paper's checks on several plain grids: does the disagreement shrink?"""
+    from .closed_loop import horizon_sweep
+    from .dp import solve
+    from .models import harmonic_oscillator, oscillator_initial_states
+    from .orbits import optimal_orbit
+
+    spacings = QUALITY[run.quality]["convergence"]
+    if not spacings:
+        return
+    tpl = dict(zip(map(int, paper_series("tp")["linear"][0]), paper_series("tp")["linear"][1]))
+    lines = []
+    for h in spacings:
+        t = time.perf_counter()
+        run.say(f"grid convergence: plain grid spacing {h}")
+        s = harmonic_oscillator(h)
+        x1 = s.locate(oscillator_initial_states()["x0^1"])
+        orbit = optimal_orbit(s, reachable_from=x1)
+        lin = solve(s, 50, "linear")
+        tab = horizon_sweep(s, x1, range(15, 51), [("linear", "linear", 1)], mean_cost=orbit, p=6, solutions=[lin])
+        bad = [int(r["horizon"]) for r in tab if abs(float(r["excess"])) > 1e-9]
+        dev = max(abs(float(r["transient"]) - tpl[int(r["horizon"])]) for r in tab)
+        lstar = float(orbit.mean_cost)
+        lines.append(f"| {max(s.spacing):.4f} | {s.n_states} | {s.n_transitions} | {orbit.period} | {lstar:.6f} | "
+                     f"{100 * (lstar - PAPER_LSTAR) / abs(PAPER_LSTAR):+.2f} % | {len(bad)} | {dev:.3f} | "
+                     f"{time.perf_counter() - t:.1f} |")
+        del lin, s
+    run.sections.append(
+        "## Grid convergence (plain uniform grids)\n\n"
+        "| spacing | states | transitions | p*_grid | l*_grid | vs paper | N in 15..50 where LDE-MPC misses the grid "
+        "optimum | max abs(J^tr_lin - paper), N >= 15 | s |\n|---|---|---|---|---|---|---|---|---|\n"
+        + "\n".join(lines) + "\n\n"
+        "l*_grid is an upper bound on l* (inner rule) and approaches the paper's value as the spacing shrinks; "
+        "on plain grids the optimal grid cycle can have period 12 (two laps near the 6-periodic orbit), which is "
+        "why the main study adds the refined orbit's coordinates to the grid.\n")
+
+
+def _fig_conv_speed(run: _Run):
+    from .closed_loop import closed_loop
+    from .dp import solve
+    from .models import GROWTH_STEADY_STATE, economic_growth
+
+    q = QUALITY[run.quality]
+    first_step, ratio = q["growth"]
+    t = time.perf_counter()
+    s = economic_growth(first_step, ratio)
+    xs = GROWTH_STEADY_STATE
+    lstar = -math.log(5 * xs**0.34 - xs)
+    x0 = s.locate([1.0])
+    paper = paper_series("conv_speed")
+    NL = sorted({int(n) for n in paper["linear"][0] if n <= q["growth_max_N"]})
+    NU = sorted({int(n) for n in paper["undiscounted"][0]})
+    run.say(f"Fig. conv_speed: economic growth, {s.n_states} states; linear DP to N = {max(NL)}")
+    lin = solve(s, max(NL), "linear")
+    und = solve(s, max(NU), "undiscounted")
+    el = [float(closed_loop(s, x0, horizon=N, discount="linear", steps=400, solution=lin, mean_cost=lstar)
+                .excess_average_cost) for N in NL]
+    eu = [float(closed_loop(s, x0, horizon=N, discount="undiscounted", steps=400, solution=und, mean_cost=lstar)
+                .excess_average_cost) for N in NU]
+    del lin
+    pl = dict(zip(map(int, paper["linear"][0]), paper["linear"][1]))
+    pu = dict(zip(map(int, paper["undiscounted"][0]), paper["undiscounted"][1]))
+    rows = [("linear", N, e, pl.get(N)) for N, e in zip(NL, el)] + [("undiscounted", N, e, pu.get(N)) for N, e in zip(NU, eu)]
+    run.write_csv("conv_speed.csv", ["series", "N", "Jav_minus_lstar", "paper"], rows)
+
+    def slope(ns, es):
+        pts = [(n, e) for n, e in zip(ns, es) if n >= 10 and e > 0]
+        return float(np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)[0]) if len(pts) > 1 else float("nan")
+
+    sl, psl = slope(NL, el), slope(NL, [pl[N] for N in NL])
+    if run.plt is not None:
+        from .plot import plot_convergence
+
+        run.save(plot_convergence({"linear": (NL, el), "undiscounted": (NU, eu)}, slopes={"linear": sl},
+                                  paper={"linear": (NL, [pl[N] for N in NL]), "undiscounted": (NU, [pu[N] for N in NU])}),
+                 "conv_speed.png")
+    ratios = [e / pl[N] for N, e in zip(NL, el) if pl[N] > 0 and e > 0]
+    ratios_u = [e / pu[N] for N, e in zip(NU, eu) if pu[N] > 0 and e > 0]
+    sel = "\n".join(f"| {N} | {e:.3e} | {pl[N]:.3e} |" for N, e in zip(NL, el) if N in (1, 2, 5, 10, 23, 54, 130, 309, 737, 1758, 4193, 10000))
+    selu = "\n".join(f"| {N} | {e:.3e} | {pu[N]:.3e} |" for N, e in zip(NU, eu) if N in (1, 3, 6, 9, 12, 15))
+    run.sections.append(
+        "## Fig. 'conv_speed' (economic growth)\n\n"
+        f"Grid: graded around x_s = {xs:.6f} (first step {first_step}, ratio {ratio}), {s.n_states} states, "
+        f"{s.n_transitions} transitions; l*_grid = l* = {lstar:.10f} (x_s is a grid point); x0 = 1; "
+        f"{time.perf_counter() - t:.1f} s.\n\n"
+        f"- LDE-MPC: log-log slope over N = 10..{max(NL)}: {sl:.3f} (paper's numbers: {psl:.3f}); ratio ours/paper "
+        f"between {min(ratios):.2f} and {max(ratios):.2f}.\n"
+        f"- undiscounted MPC: exponential decay; ratio ours/paper between {min(ratios_u):.2f} and {max(ratios_u):.2f} "
+        "for N = 1..15.\n\n"
+        "| N | LDE J_av - l* | paper |\n|---|---|---|\n" + sel + "\n\n"
+        "| N | undiscounted J_av - l* | paper |\n|---|---|---|\n" + selu + "\n")
+
+
+FIGURES = [_fig_motiv_exmp, _fig_optimal_period_length, _oscillator_figures, _fig_conv_speed, _grid_convergence]
 
 
 def reproduce(out, quality: str = "default", log=sys.stderr) -> Path:
@@ -197,6 +527,7 @@ def reproduce(out, quality: str = "default", log=sys.stderr) -> Path:
         f"Settings: `{quality}`. Total time {time.perf_counter() - run.t0:.1f} s.",
         "PNG figures were written." if run.plt is not None else
         "matplotlib is not installed (`pip install 'finite_empc[plot]'`): data only, no PNG figures.",
+        *run.notes,
         "",
     ]
     report = out / "REPORT.md"

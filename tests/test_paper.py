@@ -1,0 +1,75 @@
+"""Smoke test of the paper reproduction (`finite-empc paper --quick`) and the paper data."""
+
+import csv
+from fractions import Fraction
+
+import pytest
+
+from finite_empc import paper
+from finite_empc.cli import main
+
+EXPECTED = ["REPORT.md", "fig_motiv_exmp.csv", "optimal_period_length.csv", "ss.csv", "aap_tp.csv", "conv_speed.csv"]
+PNGS = ["fig_motiv_exmp.png", "motivating_system.png", "optimal_period_length.png", "ss.png", "aap.png", "tp.png",
+        "conv_speed.png"]
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    assert main(["paper", "--quick", "--out", str(out)]) == 0
+    return out
+
+
+def test_quick_run_writes_every_file(quick_run):
+    for name in EXPECTED + PNGS:
+        assert (quick_run / name).is_file(), name
+        assert (quick_run / name).stat().st_size > 0, name
+    report = (quick_run / "REPORT.md").read_text()
+    for fig in ("fig_motiv_exmp", "optimal_period_length", "'ss'", "'aap'", "'tp'", "conv_speed"):
+        assert fig in report, fig
+
+
+def test_quick_run_motivating_numbers_exact(quick_run):
+    with open(quick_run / "fig_motiv_exmp.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 50
+    for r in rows:
+        N = int(r["N"])
+        assert Fraction(r["linear"]) == (Fraction(-(N - 1), 4 * N) if N % 2 else Fraction(-(N + 2), 4 * N))
+        assert abs(float(Fraction(r["linear"])) - float(r["paper_linear"])) < 1e-11
+        assert Fraction(r["undiscounted"]) == (0 if N == 1 else Fraction(1, 2) if N % 2 else -1)
+
+
+def test_quick_run_oscillator_table_complete(quick_run):
+    with open(quick_run / "aap_tp.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["N"]) for r in rows] == list(range(2, 51))
+    # LDE-MPC reaches the optimal grid orbit for large horizons even on the coarse grid
+    assert all(abs(float(r["linear_Jav_minus_lstar"])) < 1e-9 for r in rows if int(r["N"]) >= 40)
+
+
+def test_without_matplotlib_data_only(tmp_path, monkeypatch):
+    import finite_empc.plot as plot
+
+    def missing():
+        raise ImportError("plotting needs matplotlib: pip install 'finite_empc[plot]'")
+
+    monkeypatch.setattr(plot, "require_matplotlib", missing)
+    monkeypatch.setattr(paper, "FIGURES", [paper._fig_motiv_exmp])
+    report = paper.reproduce(tmp_path, quality="quick", log=None)
+    assert "data only" in report.read_text()
+    assert not list(tmp_path.glob("*.png"))
+    assert (tmp_path / "fig_motiv_exmp.csv").is_file()
+
+
+def test_bad_quality(tmp_path):
+    with pytest.raises(ValueError, match="quality"):
+        paper.reproduce(tmp_path, quality="best")
+
+
+def test_paper_data_sources():
+    for name in ("fig_motiv_exmp", "optimal_period_length", "ss", "aap", "tp", "conv_speed"):
+        assert paper.paper_table(name), name
+    aap = paper.paper_series("aap")
+    assert set(aap) == {"undiscounted", "linear", "pstep"}
+    assert len(aap["linear"][0]) == 49 and aap["linear"][0][0] == 2
