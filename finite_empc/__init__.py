@@ -5,14 +5,15 @@ Allgöwer, *Linearly discounted economic MPC without terminal conditions for
 periodic optimal operation*: value functions of the linearly discounted and
 other costs (:func:`solve`), optimal periodic orbits (:func:`optimal_orbit`),
 storage functions (:func:`storage_function`), MPC closed loops
-(:func:`closed_loop`, :func:`horizon_sweep`); theorem checks live in
+(:mod:`finite_empc.closed_loop`: ``closed_loop``, ``horizon_sweep``; not
+re-exported here, so that ``finite_empc.closed_loop`` stays the module); theorem checks live in
 :mod:`finite_empc.theory`, hypothesis strategies in
 :mod:`finite_empc.strategies`, gridded systems in :mod:`finite_empc.grid`,
 the paper's examples in :mod:`finite_empc.models`.
 """
 
 from .arithmetic import Arithmetic
-from .closed_loop import ClosedLoop, closed_loop, horizon_sweep
+from .closed_loop import ClosedLoop
 from .discount import Discount, exponential, linear, undiscounted, weights
 from .dissipativity import reachability, storage_function
 from .dp import Solution, cost, solve, trajectory
@@ -26,10 +27,8 @@ __all__ = [
     "FiniteSystem",
     "Orbit",
     "Solution",
-    "closed_loop",
     "cost",
     "exponential",
-    "horizon_sweep",
     "linear",
     "optimal_orbit",
     "orbit_costs",

@@ -291,7 +291,6 @@ class _Oracle:
     def __init__(self, solution: Solution):
         self.solution = solution
         self.system = solution.system
-        self._stages = {}
         self._cache = {}
 
     def key(self, n: int, k: int):
@@ -302,24 +301,7 @@ class _Oracle:
         hit = self._cache.get((key, i))
         if hit is not None:
             return hit
-        stage = self._stages.get(key)
-        if stage is None:
-            stage = self.solution.stage(key, 0) if isinstance(key, int) else self.solution.stage(*key)
-            self._stages[key] = stage
-        a, c, prev = stage
-        system = self.system
-        lo, hi = int(system.indptr[i]), int(system.indptr[i + 1])
-        if lo == hi:
-            out = np.empty(0, dtype=np.intp)
-        else:
-            # the arithmetic of dp.candidates / Solution.optimal_mask, on one row
-            nxt = np.take(prev, system.heads[lo:hi])
-            if c != 1:
-                nxt = nxt * c
-            cand = nxt + system.costs[lo:hi] if a == 1 else nxt + system.costs[lo:hi] * a
-            best = cand.min()
-            tied = system.arithmetic.is_tied(cand, np.repeat(np.asarray([best], dtype=cand.dtype), hi - lo))
-            out = lo + np.flatnonzero(tied)
+        out = self.solution.optimal_positions(i, key, 0) if isinstance(key, int) else self.solution.optimal_positions(i, *key)
         self._cache[(key, i)] = out
         return out
 

@@ -237,20 +237,29 @@ class Solution:
         out[ok] = pos[j[ok]]
         return out
 
-    def _optimal_positions(self, i: int, n: int, k: int = 0) -> np.ndarray:
+    def optimal_positions(self, i: int, n: int, k: int = 0) -> np.ndarray:
+        """CSR positions of all optimal moves of the state with index ``i`` at step ``k`` of horizon ``n``.
+
+        In row order (so ``[0]`` is the first-listed one); empty if no move is
+        feasible. The same arithmetic as :meth:`optimal_mask`, on one row:
+        the cheap per-state query that closed loops use.
+        """
         a, c, prev = self.stage(n, k)
         system = self.system
-        lo, hi = system.indptr[i], system.indptr[i + 1]
+        lo, hi = int(system.indptr[i]), int(system.indptr[i + 1])
         if lo == hi:
             return np.empty(0, dtype=np.intp)
-        cand = np.take(prev, system.heads[lo:hi]) * c + system.costs[lo:hi] * a
+        nxt = np.take(prev, system.heads[lo:hi])
+        if c != 1:
+            nxt = nxt * c
+        cand = _relax(np.arange(hi - lo), system.costs[lo:hi], a, nxt)
         best = cand.min()
-        return lo + np.flatnonzero(system.arithmetic.is_tied(cand, np.repeat(best, hi - lo)))
+        return lo + np.flatnonzero(system.arithmetic.is_tied(cand, np.repeat(np.asarray([best], dtype=cand.dtype), hi - lo)))
 
     def first_inputs(self, x, n: int) -> frozenset:
         """All optimal first inputs ``u_{n,x}(0)`` (empty if ``V_n(x)`` is infinite)."""
         n = self._check_n(n)
-        pos = self._optimal_positions(self.system.index(x), n)
+        pos = self.optimal_positions(self.system.index(x), n)
         return frozenset(self.system.inputs[p] for p in pos)
 
     def open_loop(self, x, n: int):
@@ -273,7 +282,7 @@ class Solution:
         i = system.index(x)
         states, inputs = [system.states[i]], []
         for k in range(n):
-            pos = self._optimal_positions(i, n, k)
+            pos = self.optimal_positions(i, n, k)
             if len(pos) == 0:
                 raise ValueError(f"horizon n={n} is infeasible from state {x!r} (no feasible input at step {k}, state {system.states[i]!r})")
             p = pos[0]
