@@ -419,20 +419,27 @@ def _grid_convergence(run: _Run):
         lin = solve(s, 50, "linear")
         tab = horizon_sweep(s, x1, range(15, 51), [("linear", "linear", 1)], mean_cost=orbit, p=6, solutions=[lin])
         bad = [int(r["horizon"]) for r in tab if abs(float(r["excess"])) > 1e-9]
-        dev = max(abs(float(r["transient"]) - tpl[int(r["horizon"])]) for r in tab)
         lstar = float(orbit.mean_cost)
+        dev = max(abs(float(r["transient"]) - tpl[int(r["horizon"])]) for r in tab)
+        # J^tr against the paper's l* instead of l*_grid: J_T - T l* = (J_T - T l*_grid) + T (l*_grid - l*)
+        shift = sum(range(25, 31)) / 6 * (lstar - PAPER_LSTAR)
+        dev_true = max(abs(float(r["transient"]) + shift - tpl[int(r["horizon"])]) for r in tab)
         lines.append(f"| {max(s.spacing):.4f} | {s.n_states} | {s.n_transitions} | {orbit.period} | {lstar:.6f} | "
                      f"{100 * (lstar - PAPER_LSTAR) / abs(PAPER_LSTAR):+.2f} % | {len(bad)} | {dev:.3f} | "
-                     f"{time.perf_counter() - t:.1f} |")
+                     f"{dev_true:.3f} | {time.perf_counter() - t:.1f} |")
         del lin, s
     run.sections.append(
         "## Grid convergence (plain uniform grids)\n\n"
         "| spacing | states | transitions | p*_grid | l*_grid | vs paper | N in 15..50 where LDE-MPC misses the grid "
-        "optimum | max abs(J^tr_lin - paper), N >= 15 | s |\n|---|---|---|---|---|---|---|---|---|\n"
+        "optimum | max abs(J^tr_lin - paper), N >= 15, J^tr with l*_grid | same, J^tr with the paper's l* | s |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n"
         + "\n".join(lines) + "\n\n"
         "l*_grid is an upper bound on l* (inner rule) and approaches the paper's value as the spacing shrinks; "
         "on plain grids the optimal grid cycle can have period 12 (two laps near the 6-periodic orbit), which is "
-        "why the main study adds the refined orbit's coordinates to the grid.\n")
+        "why the main study adds the refined orbit's coordinates to the grid. The J^tr deviation measured with "
+        "l*_grid looks small on plain grids only because the two errors cancel (l*_grid > l* lowers "
+        "J_T - T l*_grid by about 27.5 (l*_grid - l*)); measured with the paper's l* it is the grid's real "
+        "transient error.\n")
 
 
 def _fig_conv_speed(run: _Run):
