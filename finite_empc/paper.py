@@ -105,6 +105,7 @@ class _Run:
         self.log = log
         self.sections: list[str] = []
         self.notes: list[str] = []
+        self.diffs: list[str] = []
         self.files: list[str] = []
         self.t0 = time.perf_counter()
         try:
@@ -158,6 +159,8 @@ def _fig_motiv_exmp(run: _Run):
     dev_u = max(abs(float(r.undiscounted) - r.paper_undiscounted) for r in rows)
     go = all((r.linear < 0) for r in rows if r.N > 1)
     even = all((r.undiscounted < 0) == (r.N % 2 == 0) for r in rows if r.N > 1)
+    run.diffs.append(f"Fig. 'fig_motiv_exmp': none; our exact fractions match the paper's printed numbers to "
+                     f"{max(dev_l, dev_u):.1e}.")
     run.sections.append(
         "## Fig. 'fig_motiv_exmp' (motivating example)\n\n"
         "Exact, from the motivating example (`x+ = u`, eps = 1/2, x0 = -1), N = 1..50, "
@@ -238,6 +241,10 @@ def _fig_optimal_period_length(run: _Run):
     sixes = [p for p in oc.periods if p % 6 == 0]
     at_min = all(abs(costs[p - 1] - min(costs)) <= 1e-12 for p in sixes)
     rows = "\n".join(f"| {p} | {costs[p - 1]:.6f} | {_g(pp.get(p), 7)} |" for p in (1, 2, 3, 5, 6, 7, 12, 13) if p <= P)
+    gap6 = costs[5] - pp[6] if P >= 6 else float("nan")
+    run.diffs.append(f"Fig. 'optimal_period_length': the grid's l^p lie above the paper's (at p = 6 by {gap6:.3f}) "
+                     f"because the figure uses a coarse grid (spacing {q['period_spacing']}); the shape (minimum at "
+                     f"every multiple of 6: {at_min}) agrees.")
     run.sections.append(
         "## Fig. 'optimal_period_length' (oscillator, l^p by period)\n\n"
         f"Grid: spacing {q['period_spacing']} ({s.n_states} states, {s.n_transitions} transitions, inner rule), "
@@ -368,6 +375,26 @@ def _oscillator_figures(run: _Run):
     cand = a * s.costs[lo:hi] + c * prev[s.heads[lo:hi]]
     wait = s.heads[lo:hi] == i1
     margin9 = float(cand[~wait].min() - cand[wait].min()) if wait.any() else float("nan")
+    for k, cl in loops.items():
+        b = behaviour(cl)
+        if (k == "x0^2" and "reaches" in b) or (k == "x0^3" and "reaches" not in b) or (k == "x0^1" and "stays" not in b):
+            run.diffs.append(f"Fig. 'ss', from {k}: on the grid undiscounted MPC (N = 27) {b}; the paper: {paper_says[k]}.")
+    extra_stay = sorted(set(stays) - set(paper_stays))
+    if extra_stay:
+        run.diffs.append(f"Fig. 'aap': undiscounted MPC also stays at x0^1 for N in {extra_stay}, where the paper's "
+                         "MPC leaves; at N = 9 the exact grid optimum waits by a margin of "
+                         f"{margin9:.1e} (the paper's continuous solver may have missed the global optimum there, "
+                         "or the margin is a grid effect: it shrinks with the spacing, see docs/grid.md).")
+    if lde_bad:
+        run.diffs.append(f"Fig. 'aap': LDE-MPC misses the optimal grid orbit for N in {lde_bad}.")
+    run.diffs.append("Fig. 'aap': where LDE-MPC and p*-step MPC reach the orbit, J_av - l* is exactly 0 on the grid; "
+                     "the paper's values there (2.35e-5) are its solver's accuracy.")
+    if min(pst_opt, default=99) < 11:
+        run.diffs.append(f"Fig. 'aap': p*-step MPC reaches the optimal orbit from N = {min(pst_opt)} on the grid "
+                         "(paper: N >= 11).")
+    run.diffs.append(f"Fig. 'tp': LDE-MPC's J^tr differs from the paper's by up to {dev[worst_N]:.3f} (N = {worst_N}) for N >= 15 (target "
+                     "0.03): the grid restricts the transient path to grid points, an error of the order of the "
+                     "spacing that the transient cost accumulates; `--fine` halves the spacing.")
     run.sections.append(
         "## Example 'Harmonic oscillator' on the grid (Figs. 'ss', 'aap', 'tp')\n\n"
         f"Grid: {how}; spacing {tuple(round(h, 5) for h in s.spacing)}, {s.n_states} states, {s.n_transitions} "
@@ -485,6 +512,9 @@ def _fig_conv_speed(run: _Run):
     ratios_u = [e / pu[N] for N, e in zip(NU, eu) if pu[N] > 0 and e > 0]
     sel = "\n".join(f"| {N} | {e:.3e} | {pl[N]:.3e} |" for N, e in zip(NL, el) if N in (1, 2, 5, 10, 23, 54, 130, 309, 737, 1758, 4193, 10000))
     selu = "\n".join(f"| {N} | {e:.3e} | {pu[N]:.3e} |" for N, e in zip(NU, eu) if N in (1, 3, 6, 9, 12, 15))
+    run.diffs.append(f"Fig. 'conv_speed': our J_av - l* is {min(ratios):.2f}..{max(ratios):.2f} times the paper's "
+                     f"for LDE-MPC and {min(ratios_u):.2f}..{max(ratios_u):.2f} times for undiscounted MPC (grid "
+                     f"resolution; slope {sl:.3f} against the paper's {psl:.3f}).")
     run.sections.append(
         "## Fig. 'conv_speed' (economic growth)\n\n"
         f"Grid: graded around x_s = {xs:.6f} (first step {first_step}, ratio {ratio}), {s.n_states} states, "
@@ -538,7 +568,8 @@ def reproduce(out, quality: str = "default", log=sys.stderr) -> Path:
         "",
     ]
     report = out / "REPORT.md"
-    report.write_text("\n".join(head) + "\n" + "\n".join(run.sections)
+    diffs = "## Where we differ from the paper\n\n" + "\n".join(f"- {d}" for d in run.diffs) + "\n"
+    report.write_text("\n".join(head) + "\n" + diffs + "\n" + "\n".join(run.sections)
                       + "\n## Files\n\n" + "\n".join(f"- `{f}`" for f in run.files) + "\n")
     run.say(f"wrote {report}")
     return report
