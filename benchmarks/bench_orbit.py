@@ -13,11 +13,21 @@ Prints, for random float systems with ``n`` states and out-degree 10:
 * ``orbit_costs`` for ``P = 100`` on a gridded oscillator-like system and on a
   random system (its worst case: little pruning).
 
+* ``--models``: ``optimal_orbit`` on ``harmonic_oscillator(spacing=0.01)``
+  (40,566 states, 1.43e7 transitions) next to the DP sweep ``dp.solve(.., 50)``
+  on the same grid (the baseline), and on ``economic_growth()`` (tie tolerance
+  0); ``orbit_costs`` with ``P = 100`` on ``harmonic_oscillator(spacing=0.048)``.
+* ``--big``: in a fresh subprocess, ``optimal_orbit`` on
+  ``harmonic_oscillator(spacing=0.0052)`` (137,844 states, 1.66e8
+  transitions): time and peak RSS (``ru_maxrss``) next to the peak RSS of
+  building the system (the baseline; needs about 6 GB and a few minutes).
+
 Other processes may share the CPU: every figure is the best of several runs
 (``--repeat``), and the load average is printed. Run:
 
     python benchmarks/bench_orbit.py            # full (several minutes)
     python benchmarks/bench_orbit.py --quick    # 1e4 and 1e5 only
+    python benchmarks/bench_orbit.py --quick --models --big
 """
 
 from __future__ import annotations
@@ -100,6 +110,51 @@ def nx_simple_cycles(G: nx.DiGraph):
     return best, count
 
 
+BIG = """
+import resource, time
+from finite_empc.models import harmonic_oscillator
+from finite_empc.orbits import optimal_orbit
+def peak():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+t = time.perf_counter(); s = harmonic_oscillator(spacing=0.0052); tb = time.perf_counter() - t; pb = peak()
+t = time.perf_counter(); o = optimal_orbit(s); to = time.perf_counter() - t
+print(f"{s.n_states} states, {s.n_transitions} transitions: build {tb:.1f} s, peak RSS after build {pb:.2f} GB;"
+      f" optimal_orbit {to:.1f} s ({o.iterations} iterations, l* = {o.mean_cost:.9f}, p* = {o.period}),"
+      f" peak RSS after optimal_orbit {peak():.2f} GB")
+"""
+
+
+def models(repeat: int):
+    from finite_empc.dp import solve
+    from finite_empc.models import economic_growth, harmonic_oscillator
+
+    print("\n== gridded models ==")
+    s = harmonic_oscillator(spacing=0.01)
+    t, orb = best_of(lambda: optimal_orbit(s), repeat)
+    td, _ = best_of(lambda: solve(s, 50), 1)
+    print(f"harmonic_oscillator(spacing=0.01) ({s.n_states} states, {s.n_transitions} transitions): optimal_orbit"
+          f" {t:.2f} s ({orb.iterations} iterations, l* = {orb.mean_cost:.9f}, p* = {orb.period});"
+          f" baseline dp.solve(N=50) {td:.2f} s; ratio {td / t:.1f}x", flush=True)
+    s = economic_growth()
+    t, orb = best_of(lambda: optimal_orbit(s), repeat)
+    loops = s.costs[s.heads == s.tails]
+    print(f"economic_growth() ({s.n_states} states, tie tolerance 0): optimal_orbit {t:.3f} s"
+          f" ({orb.iterations} iterations); l* - least self-loop cost = {orb.mean_cost - loops.min():.2e}",
+          flush=True)
+    s = harmonic_oscillator(spacing=0.048)
+    t, oc = best_of(lambda: orbit_costs(s, 100), 1)
+    print(f"orbit_costs(harmonic_oscillator(spacing=0.048), P=100) ({s.n_states} states, {s.n_transitions}"
+          f" transitions): {t:.2f} s; best period {oc.best_period}", flush=True)
+
+
+def big():
+    import subprocess
+    import sys
+
+    print("\n== big grid (fresh process) ==", flush=True)
+    subprocess.run([sys.executable, "-c", BIG], check=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1e4,1e5,1e6", help="comma-separated numbers of states")
@@ -107,10 +162,18 @@ def main(argv=None):
     ap.add_argument("--karp-max", type=float, default=1e4, help="run Karp up to this many states")
     ap.add_argument("--bf-sizes", default="1e3,1e4", help="sizes for the networkx Bellman-Ford bisection")
     ap.add_argument("--quick", action="store_true", help="sizes 1e4,1e5 only, 2 repeats")
+    ap.add_argument("--models", action="store_true", help="also the gridded models (oscillator, growth)")
+    ap.add_argument("--big", action="store_true", help="also the 1.66e8-transition oscillator grid (~6 GB)")
+    ap.add_argument("--only-models", action="store_true", help="skip the random systems and networkx baselines")
     args = ap.parse_args(argv)
     sizes = [int(float(s)) for s in (("1e4,1e5" if args.quick else args.sizes).split(","))]
     repeat = 2 if args.quick else args.repeat
     print(f"load average: {os.getloadavg()}; cpus: {os.cpu_count()}; best of {repeat} runs per figure\n")
+    if args.only_models:
+        models(repeat)
+        if args.big:
+            big()
+        return
 
     print("== minimum mean cycle, random systems, out-degree 10, float64 ==")
     print(f"{'states':>9} {'transitions':>12} {'howard s':>9} {'iters':>6} {'karp s':>9} {'karp/howard':>11}  l*, p*")
@@ -159,6 +222,10 @@ def main(argv=None):
         t, oc = best_of(lambda: orbit_costs(s, 100), 1 if "random" in name else repeat)
         print(f"{name} ({s.n_states} states, {s.n_transitions} transitions): {t:.2f} s;"
               f" best period {oc.best_period}", flush=True)
+    if args.models:
+        models(repeat)
+    if args.big:
+        big()
 
 
 if __name__ == "__main__":

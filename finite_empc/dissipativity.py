@@ -36,6 +36,7 @@ from .orbits import (
     _compress,
     _considered,
     _div,
+    HOWARD_RTOL,
     _howard,
     _howard_potential,
     _ptr,
@@ -182,32 +183,35 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
     lstar = arith.number(orbit.mean_cost, "orbit.mean_cost")
     on_orbit = np.zeros(system.n_transitions, dtype=bool)
     on_orbit[orbit_pos] = True
-    off_full = np.where(on_orbit, 0, 1).astype(object if arith.exact else np.float64)
-    if arith.exact:
-        off_full = np.array([int(v) for v in off_full], dtype=object)
-    a_full = system.costs - lstar
-    g = _compress(system, alive, a_full)
-    b = off_full[g.positions]
+    g = _compress(system, alive)
+    # l - l* - m [off orbit] = (l - l* - m) + m [on orbit]: a shift and a sparse patch, no edge-sized copy
+    orbit_loc = np.unique(g.local_position(orbit_pos))
     zero = arith.zeros(1)[0]
+
+    def weighted(m):
+        vals = np.empty(len(orbit_loc), dtype=arith.dtype)
+        vals[...] = m
+        return g.with_costs(shift=-lstar - m, patch=(orbit_loc, vals))
+
     # Newton-Dinkelbach from above. m_0 exceeds every cycle ratio: a cycle
     # with b >= 1 off-orbit transitions splits into b off-orbit transitions and
     # at most b pieces of the orbit, each costing at most the orbit's positive part.
-    on_a = a_full[orbit_pos]
-    off_a = g.costs[np.asarray(b != 0, dtype=bool)]
-    m = (max(off_a.max(), zero) if len(off_a) else zero) + sum((v for v in on_a.tolist() if v > 0), zero) + one
+    on_a = system.costs[orbit_pos] - lstar
+    m = max(g.costs.max() - lstar, zero) + sum((v for v in on_a.tolist() if v > 0), zero) + one
     bounded = False
     iterations = 0
     while True:
         iterations += 1
-        gw = g.sub(g.costs - m * b)
+        gw = weighted(m)
         eta, x, policy, _ = _howard(gw)
         v = int(np.argmin(eta)) if not arith.exact else min(range(g.n), key=lambda i: (eta[i], i))
         mean = eta[v]
-        if not (mean < 0 if arith.exact else mean < -(arith.atol + arith.rtol * abs(float(m)))):
+        if not (mean < 0 if arith.exact else mean < -(arith.atol + arith.rtol * abs(float(m))
+                                                        + HOWARD_RTOL * gw.cost_scale())):
             break
-        cyc = _policy_cycle(gw, policy, v)
-        A = sum(g.costs[cyc].tolist(), zero)
-        B = sum(b[cyc].tolist(), zero)
+        cyc = np.asarray(_policy_cycle(gw, policy, v), dtype=np.intp)
+        A = sum((g.costs_at(cyc) - lstar).tolist(), zero)
+        B = int(np.count_nonzero(~np.isin(cyc, orbit_loc)))
         if B == 0:  # float round-off only: an orbit lap looked negative
             break
         new = _div(arith, A, int(B)) if arith.exact else A / B
@@ -217,7 +221,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
         m = new
     if not bounded:
         m = one
-        gw = g.sub(g.costs - m * b)
+        gw = weighted(m)
         eta, x, policy, _ = _howard(gw)
     lam_alive = _howard_potential(gw, eta, x, zero)
     _check_certificate(gw, zero, lam_alive, "storage_function")
@@ -240,7 +244,8 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
             if not len(rows):
                 continue
             e = order[_segments(ptr, rows)]
-            val = lam[system.tails[e]] + a_full[e] - m * off_full[e]
+            off_e = np.where(on_orbit[e], 0, 1).astype(object if arith.exact else np.float64)
+            val = lam[system.tails[e]] + (system.costs[e] - lstar) - m * off_e
             lens = ptr[rows + 1] - ptr[rows]
             lam[rows] = np.minimum.reduceat(val, np.cumsum(lens) - lens)
     states = np.flatnonzero(base)
@@ -252,7 +257,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
     rot = np.empty(system.n_transitions, dtype=arith.dtype)
     rot[...] = None if arith.exact else np.nan
     cp = np.flatnonzero(consid)
-    rot[cp] = a_full[cp] + lam[system.tails[cp]] - lam[system.heads[cp]]
+    rot[cp] = system.costs[cp] - lstar + lam[system.tails[cp]] - lam[system.heads[cp]]
     if arith.exact:
         bad = [p for p in cp if rot[p] < (0 if on_orbit[p] else (m if bounded else one))]
         if bad:

@@ -12,14 +12,48 @@ or in float64, and certifies the answer.
   practice), vectorised over the CSR arrays; ``method="karp"`` runs Karp's
   (1978) algorithm, an independent implementation for cross-checks. Either way
   the answer is *certified* before it is returned: a potential ``lambda`` with
-  reduced costs ``l(x, u) - l* + lambda(x) - lambda(f(x, u)) >= 0`` on every
-  considered transition (exactly in exact mode; in float mode within
-  ``atol + rtol (|value| + max |l|)``, the tie tolerance of
-  :mod:`finite_empc.arithmetic` widened by the cost scale to absorb the
-  round-off of long paths). A failed check raises.
+  reduced costs ``r = l(x, u) - l* + lambda(x) - lambda(f(x, u)) >= 0`` on
+  every considered transition (exactly in exact mode; in float mode within
+  the tolerance ``tau_C`` below). A failed check raises.
 * :func:`orbit_costs` -- ``l^p(Pi^p)``, the least mean cost of a closed walk of
   length exactly ``p``, for ``p = 1..P`` (the paper's Fig.
   'optimal_period_length').
+
+**Tolerances (float mode; exact mode compares exactly).** With ``max |l|``
+the largest cost magnitude of the considered transitions and ``x`` the bias of
+Howard's current policy:
+
+* *Howard's stopping test* (its own, independent of the system's tie
+  tolerance, so it does not collapse to 0 on a system with ``atol = rtol =
+  0``): a state switches to a successor reaching a cheaper cycle only if the
+  mean drops by more than ``HOWARD_ATOL + HOWARD_RTOL max |l|``, and to a
+  cheaper bias only if ``l + x(f)`` drops by more than ``tau_H = HOWARD_ATOL +
+  HOWARD_RTOL (max |l| + max |x|) + 2 max |residual|``, where the residual
+  ``l - eta + x(f) - x`` of the policy's own transitions measures the
+  evaluation's round-off. Defaults ``HOWARD_ATOL = 0`` (a scale-free test;
+  all-zero costs evaluate exactly) and ``HOWARD_RTOL = 1e-14`` (about 45 ulp).
+  Every switch is then a true improvement, so float mode cannot cycle; the
+  iteration stops when no state switches.
+* *Certificate*: ``r >= -(tie + tau_C)`` on every considered transition, with
+  ``tie = atol + rtol (|l* + lambda(f(x, u))| + max |l|)`` (the system's tie
+  tolerance, :mod:`finite_empc.arithmetic`) and ``tau_C = CERT_ATOL +
+  CERT_RTOL (max |l| + max |lambda|) + 2 tau_H`` (defaults ``CERT_ATOL = 0``,
+  ``CERT_RTOL = 1e-13``). For ``method="karp"``, ``tau_H`` is replaced by
+  ``HOWARD_RTOL (max |l| + max |lambda|) + 4 n eps max |l|`` (its sums run
+  over ``n`` steps).
+* *Ties (critical transitions)*: ``r <= tie + tau_H``. So with a zero tie
+  tolerance, transitions Howard cannot tell apart from optimal at
+  ``HOWARD_RTOL`` count as critical, and the returned orbit's mean is within
+  about ``tau_H`` of ``l*``.
+
+**Memory.** Every pass over the transitions (policy improvement, the
+look-ahead, the certificate, the critical mask) runs block by block over rows
+of about :data:`finite_empc.dp.BLOCK` transitions, like
+:func:`finite_empc.dp.bellman_step`; when nothing is pruned the graph shares
+the system's arrays instead of copying them, index arrays stay int32, and
+pruning sorts in blocks (:data:`SORT_BLOCK`). ``optimal_orbit`` on the
+1.66e8-transition oscillator grid needs no memory beyond the system's own
+(measured in ``benchmarks/bench_orbit.py --big``).
 
 **Which part of the graph counts.** A state counts if an infinite walk starts
 there (states whose every walk ends in a dead end are pruned: they lie on no
@@ -50,9 +84,11 @@ from fractions import Fraction
 import numpy as np
 
 from .arithmetic import Arithmetic
+from .dp import _row_blocks
 from .system import FiniteSystem
 
-__all__ = ["Orbit", "OrbitCosts", "optimal_orbit", "orbit_costs"]
+__all__ = ["Orbit", "OrbitCosts", "optimal_orbit", "orbit_costs", "HOWARD_ATOL", "HOWARD_RTOL", "CERT_ATOL",
+           "CERT_RTOL"]
 
 INF = math.inf
 
@@ -104,25 +140,71 @@ def _reachable(system: FiniteSystem, start: int) -> np.ndarray:
     return seen
 
 
+#: Transitions per block of the counting sort in :func:`_pred_csr` (int64 temporaries of this size only).
+SORT_BLOCK = 1 << 20
+
+
+def _index_dtype(n: int):
+    return np.int32 if n < 2**31 - 1 else np.intp
+
+
+def _pred_csr(n: int, src: np.ndarray, dst: np.ndarray, keep=None):
+    """Predecessor lists of the edges ``src -> dst`` (where ``keep``): ``(ptr, s_by_d)``.
+
+    ``s_by_d[ptr[y]:ptr[y+1]]`` are the sources of the edges into ``y`` in edge
+    order. A counting sort done in blocks of :data:`SORT_BLOCK` edges, so no
+    edge-sized int64 array (an ``argsort`` of all edges) is ever allocated;
+    ``s_by_d`` keeps the dtype of ``src`` (int32 for the systems' arrays).
+    """
+    E = len(src)
+    cnt = np.zeros(n, dtype=np.intp)
+    for lo in range(0, E, SORT_BLOCK):
+        d = dst[lo:lo + SORT_BLOCK]
+        if keep is not None:
+            d = d[keep[lo:lo + SORT_BLOCK]]
+        cnt += np.bincount(d, minlength=n)
+    ptr = np.zeros(n + 1, dtype=np.intp)
+    np.cumsum(cnt, out=ptr[1:])
+    out = np.empty(int(ptr[-1]), dtype=src.dtype)
+    fill = ptr[:-1].copy()
+    for lo in range(0, E, SORT_BLOCK):
+        d, s = dst[lo:lo + SORT_BLOCK], src[lo:lo + SORT_BLOCK]
+        if keep is not None:
+            k = keep[lo:lo + SORT_BLOCK]
+            d, s = d[k], s[k]
+        if not len(d):
+            continue
+        o = np.argsort(d, kind="stable")
+        ds = d[o]
+        uq, first, counts = np.unique(ds, return_index=True, return_counts=True)
+        rank = np.arange(len(ds)) - np.repeat(first, counts)
+        out[fill[ds] + rank] = s[o]
+        fill[uq] += counts
+    return ptr, out
+
+
 def _prune(n: int, src: np.ndarray, dst: np.ndarray, alive: np.ndarray):
     """States of ``alive`` with an infinite walk along edges ``src -> dst`` inside ``alive``.
 
     Returns ``(alive, rounds)``: the surviving mask and, per pruned state, the
     round in which it was removed (its successors were all removed in earlier
     rounds or survive); ``-1`` for survivors and states never alive.
-    Work ``O(E)`` in total plus a few numpy calls per round.
+    Work ``O(E)`` in total plus a few numpy calls per round. Memory: one
+    edge-sized bool mask (none if every state is alive); the edge arrays are
+    never copied, and the predecessor lists (:func:`_pred_csr`) are only built
+    when some state must be pruned.
     """
     alive = alive.copy()
     rounds = np.full(n, -1, dtype=np.intp)
-    keep = alive[src] & alive[dst]
-    s, d = src[keep], dst[keep]
-    cnt = np.bincount(s, minlength=n)
+    keep = None if alive.all() else alive[src] & alive[dst]
+    cnt = np.zeros(n, dtype=np.intp)
+    for lo in range(0, len(src), SORT_BLOCK):
+        s = src[lo:lo + SORT_BLOCK]
+        cnt += np.bincount(s if keep is None else s[keep[lo:lo + SORT_BLOCK]], minlength=n)
     dead = np.flatnonzero(alive & (cnt == 0))
     if len(dead) == 0:
         return alive, rounds
-    order = np.argsort(d, kind="stable")
-    s_by_d = s[order]
-    ptr = _ptr(d, n)
+    ptr, s_by_d = _pred_csr(n, src, dst, keep)
     r = 0
     while len(dead):
         alive[dead] = False
@@ -155,35 +237,119 @@ def _div(arith: Arithmetic, num, den):
     return num / den
 
 
-@dataclass
 class _Graph:
-    """The considered part of a system, compressed: every state has a successor."""
+    """The considered part of a system, compressed: every state has a successor.
 
-    system: FiniteSystem
-    arith: Arithmetic
-    states: np.ndarray      # local -> global state index (ascending)
-    positions: np.ndarray   # local transition -> global CSR position (ascending)
-    indptr: np.ndarray
-    tails: np.ndarray
-    heads: np.ndarray
-    costs: np.ndarray
+    When nothing is pruned the graph *shares* the system's arrays (``states``
+    and ``positions`` are then ``None``: the identity). The cost of local
+    transition ``e`` is ``costs[e] + shift`` plus, at the few local positions
+    ``patch[0]``, the values ``patch[1]`` (:func:`storage_function` uses this
+    for ``l - l* - m [off orbit]`` without an edge-sized copy).
+    All per-transition work goes over row blocks (:func:`_blocks`) of about
+    :data:`finite_empc.dp.BLOCK` transitions, so the temporaries stay small.
+    """
+
+    def __init__(self, system, arith, states, positions, indptr, tails, heads, costs, shift=None, patch=None):
+        self.system, self.arith = system, arith
+        self._states, self._positions = states, positions
+        self.indptr, self.tails, self.heads, self.costs = indptr, tails, heads, costs
+        self.shift, self.patch = shift, patch
+        self._blocks = None
+        self._scale = None
+        self.howard_tol = 0.0  # Howard's last bias tolerance (float), for the certificate
 
     @property
     def n(self) -> int:
-        return len(self.states)
+        return len(self.indptr) - 1
 
     @property
-    def uniform(self) -> bool:
-        """Whether every state has the same number of transitions."""
-        u = self.__dict__.get("_uniform")
-        if u is None:
-            deg = np.diff(self.indptr)
-            u = self.__dict__["_uniform"] = bool(len(deg) and np.all(deg == deg[0]))
-        return u
+    def states(self) -> np.ndarray:
+        """Local -> global state index (ascending)."""
+        return np.arange(self.n) if self._states is None else self._states
 
-    def sub(self, costs) -> "_Graph":
-        return _Graph(self.system, self.arith, self.states, self.positions, self.indptr, self.tails, self.heads,
-                      costs)
+    @property
+    def identity(self) -> bool:
+        return self._positions is None
+
+    def position(self, local):
+        """Global CSR position(s) of local transition(s)."""
+        return local if self._positions is None else self._positions[local]
+
+    def local_position(self, global_pos: np.ndarray) -> np.ndarray:
+        """Local index of global CSR positions that lie in the graph (``-1`` otherwise)."""
+        global_pos = np.asarray(global_pos, dtype=np.intp)
+        if self._positions is None:
+            return global_pos
+        j = np.minimum(np.searchsorted(self._positions, global_pos), max(len(self._positions) - 1, 0))
+        ok = len(self._positions) > 0
+        return np.where(ok & (self._positions[j] == global_pos), j, -1)
+
+    def global_mask(self, local_mask: np.ndarray) -> np.ndarray:
+        """A per-transition mask of the graph as a per-CSR-position mask of the system."""
+        if self._positions is None:
+            return local_mask
+        out = np.zeros(self.system.n_transitions, dtype=bool)
+        out[self._positions[local_mask]] = True
+        return out
+
+    def blocks(self):
+        """Row blocks ``(r0, r1, lo, hi)`` of about ``dp.BLOCK`` transitions (rows never split)."""
+        if self._blocks is None:
+            cuts = _row_blocks(self.indptr)
+            b = self.indptr[cuts]
+            self._blocks = list(zip(cuts[:-1].tolist(), cuts[1:].tolist(), b[:-1].tolist(), b[1:].tolist()))
+        return self._blocks
+
+    def block_costs(self, lo: int, hi: int) -> np.ndarray:
+        """Costs of local transitions ``lo:hi`` (a view of ``costs`` unless shifted or patched)."""
+        c = self.costs[lo:hi]
+        if self.shift is None and self.patch is None:
+            return c
+        c = c + (self.shift if self.shift is not None else 0)
+        if self.patch is not None:
+            pp, pv = self.patch
+            i0, i1 = np.searchsorted(pp, [lo, hi])
+            if i1 > i0:
+                c[pp[i0:i1] - lo] += pv[i0:i1]
+        return c
+
+    def costs_at(self, local: np.ndarray) -> np.ndarray:
+        """Costs of the given local transitions (few: a policy, a cycle)."""
+        local = np.asarray(local, dtype=np.intp)
+        c = self.costs[local]
+        if self.shift is None and self.patch is None:
+            return c
+        c = c + (self.shift if self.shift is not None else 0)
+        if self.patch is not None:
+            pp, pv = self.patch
+            j = np.minimum(np.searchsorted(pp, local), len(pp) - 1)
+            hit = pp[j] == local
+            c[hit] += pv[j[hit]]
+        return c
+
+    def all_costs(self) -> np.ndarray:
+        """All costs as one array (Karp and small graphs only)."""
+        return self.block_costs(0, len(self.costs)) if self.shift is not None or self.patch is not None \
+            else self.costs
+
+    def cost_scale(self) -> float:
+        """``max |l|`` over the graph's transitions (float mode's round-off scale; 0 in exact mode)."""
+        if self._scale is None:
+            s = 0.0
+            if not self.arith.exact:
+                for _, _, lo, hi in self.blocks():
+                    c = self.block_costs(lo, hi)
+                    if len(c):
+                        s = max(s, float(c.max()), -float(c.min()))
+            self._scale = s
+        return self._scale
+
+    def with_costs(self, shift=None, patch=None) -> "_Graph":
+        """The same graph with costs ``costs + shift`` and a sparse ``patch`` (see the class docstring)."""
+        g = _Graph(self.system, self.arith, self._states, self._positions, self.indptr, self.tails, self.heads,
+                   self.costs, shift, patch)
+        g._blocks = self._blocks
+        return g
 
 
 def _considered(system: FiniteSystem, reachable_from=None):
@@ -199,30 +365,40 @@ def _considered(system: FiniteSystem, reachable_from=None):
 
 
 def _compress(system: FiniteSystem, alive: np.ndarray, costs=None) -> _Graph:
+    """The graph of the states ``alive``; shares the system's arrays when every state is alive."""
+    costs = system.costs if costs is None else costs
+    if alive.all():
+        return _Graph(system, system.arithmetic, None, None, system.indptr, system.tails, system.heads, costs)
     states = np.flatnonzero(alive)
-    loc = np.full(system.n_states, -1, dtype=np.intp)
-    loc[states] = np.arange(len(states))
-    keep = alive[system.tails] & alive[system.heads]
-    positions = np.flatnonzero(keep)
+    it = _index_dtype(max(len(states), system.n_transitions))
+    loc = np.full(system.n_states, -1, dtype=it)
+    loc[states] = np.arange(len(states), dtype=it)
+    parts = []
+    for lo in range(0, system.n_transitions, SORT_BLOCK):
+        hi = min(lo + SORT_BLOCK, system.n_transitions)
+        k = alive[system.tails[lo:hi]] & alive[system.heads[lo:hi]]
+        parts.append((np.flatnonzero(k) + lo).astype(it))
+    positions = np.concatenate(parts) if parts else np.empty(0, dtype=it)
     tails = loc[system.tails[positions]]
     heads = loc[system.heads[positions]]
-    c = (system.costs if costs is None else costs)[positions]
-    return _Graph(system, system.arithmetic, states, positions, _ptr(tails, len(states)), tails, heads, c)
+    return _Graph(system, system.arithmetic, states, positions, _ptr(tails, len(states)), tails, heads,
+                  costs[positions])
 
 
 # =====================================================================
 # Howard's policy iteration
 # =====================================================================
-def _jump(succ: np.ndarray, w: np.ndarray):
-    """``(J, S, L, mark)``: ``J = succ^L`` lands on a cycle from every state, ``S`` the cost of those ``L`` steps.
+def _cycle_states(succ: np.ndarray):
+    """``(mark, J)``: bool per state, on a cycle of ``v -> succ[v]``; ``J[v]`` a cycle state reached from ``v``.
 
-    Doubles ``L`` until the image of ``J`` (``mark``) stops shrinking; it is then
-    the set of cycle states. Once the image is a quarter of the states, the
-    doubling continues on the image only and is composed back, so the work is
-    ``O(n)`` for geometrically shrinking images (``O(n log n)`` at worst).
+    Pointer doubling ``J <- J[J]`` until the image of ``J`` (the states reached
+    after ``L`` steps) stops shrinking; it is then the set of cycle states.
+    Once the image is a quarter of the states, the doubling continues on the
+    image only and is composed back, so the work is ``O(n)`` for
+    geometrically shrinking images (``O(n log n)`` at worst).
     """
     n = len(succ)
-    J, S, L = succ, w, 1
+    J = succ
     count = n + 1
     mark = np.zeros(n, dtype=bool)
     while True:
@@ -230,20 +406,17 @@ def _jump(succ: np.ndarray, w: np.ndarray):
         mark[J] = True
         c = int(np.count_nonzero(mark))
         if c == count:
-            return J, S, L, mark
+            return mark, J
         count = c
         if n > 4096 and 4 * c <= n:
             img = np.flatnonzero(mark)
             loc = np.full(n, -1, dtype=np.intp)
             loc[img] = np.arange(c)
-            JI, SI, LI, markI = _jump(loc[J[img]], S[img])
-            jl = loc[J]
+            markI, JI = _cycle_states(loc[succ[img]])
             mark[:] = False
             mark[img[markI]] = True
-            return img[JI[jl]], S + SI[jl], L + L * LI, mark
-        S = S + S[J]
+            return mark, img[JI[loc[J]]]
         J = J[J]
-        L *= 2
 
 
 def _evaluate(succ: np.ndarray, w: np.ndarray, arith: Arithmetic):
@@ -252,10 +425,13 @@ def _evaluate(succ: np.ndarray, w: np.ndarray, arith: Arithmetic):
     Returns ``(eta, x, anchor)``: per state the mean of the policy cycle it
     reaches, the bias ``x(v) = w(v) - eta(v) + x(succ v)`` (zero at the anchor,
     the lowest-index state, of each cycle), and per state its cycle's anchor.
-    Pointer doubling: ``O(n log n)`` work, a few numpy calls per round.
+    Pointer doubling: ``O(n log n)`` work, a few numpy calls per round. Every
+    partial sum is a sum of ``w - eta`` along a path that ends at a cycle state
+    or an anchor, a difference of two biases, so the float round-off is
+    relative to ``max |x| + max |l|`` (not to the path length times ``|l*|``).
     """
     n = len(succ)
-    J, S, L, mark = _jump(succ, w)
+    mark, land = _cycle_states(succ)
     cyc = np.flatnonzero(mark)
     m = len(cyc)
     loc = np.full(n, -1, dtype=np.intp)
@@ -288,108 +464,217 @@ def _evaluate(succ: np.ndarray, w: np.ndarray, arith: Arithmetic):
     while not is_anchor[P].all():
         W = W + W[P]
         P = P[P]
-    # every state: x(v) = S(v) - L eta + x(J(v))
-    jl = loc[J]
-    eta = eta_c[jl]
-    x = S - eta * L + W[jl]
+    # the trees: doubling towards the cycle states (made absorbing)
+    eta = arith.zeros(n) if arith.exact else np.zeros(n)
+    x = arith.zeros(n) if arith.exact else np.zeros(n)
+    anchor = np.empty(n, dtype=np.intp)
+    eta[cyc] = eta_c
     x[cyc] = W
-    anchor = cyc[anchors_loc][cycle_of[jl]]
+    anchor[cyc] = cyc[anchors_loc][cycle_of]
+    tree = np.flatnonzero(~mark)
+    if len(tree):
+        # eta of a tree state: that of the cycle it lands on (any state of it)
+        et = eta[land[tree]]
+        eta[tree] = et
+        k = len(tree)
+        tl = np.full(n, k, dtype=np.intp)  # k: a sentinel "cycle reached" with value 0
+        tl[tree] = np.arange(k)
+        nxt = succ[tree]
+        on_cycle = mark[nxt]
+        # x(v) = sum of (w - eta) along the path to the cycle, plus x of the entry state;
+        # the partial sums are differences of biases (round-off relative to max |x|)
+        A = np.empty(k + 1, dtype=x.dtype)
+        A[:k] = w[tree] - et
+        A[:k][on_cycle] = A[:k][on_cycle] + x[nxt[on_cycle]]
+        A[k] = 0
+        Q = np.append(tl[nxt], k)
+        while not (Q[:k] == k).all():  # synchronous pointer jumping
+            A = A + A[Q]
+            Q = Q[Q]
+        x[tree] = A[:k]
+        anchor[tree] = anchor[land[tree]]
     return eta, x, anchor
 
 
-def _howard(g: _Graph, max_iter: int = 10_000):
+#: Howard's stopping tolerance in float mode, absolute part (see the module docstring).
+HOWARD_ATOL = 0.0
+#: Howard's stopping tolerance in float mode, relative part: relative to
+#: ``max |l|`` for cycle means and to ``max |l| + max |x|`` for biases.
+HOWARD_RTOL = 1e-14
+#: Certificate tolerance in float mode: reduced costs must be ``>= -tau_C`` and
+#: are critical when ``<= tau_C``, ``tau_C = tie tolerance + CERT_ATOL +
+#: CERT_RTOL (max |l| + max |lambda|)`` (ten times Howard's relative tolerance).
+CERT_ATOL = 0.0
+CERT_RTOL = 1e-13
+
+
+def _improve(g: _Graph, eta, x, policy, tol_eta, tol_x, multi: bool, cur=None):
+    """One blocked policy-improvement pass; returns the new policy (``None`` if no state switches).
+
+    Per state ``v`` (first-listed rule among exact minima): if a successor
+    reaches a cycle of mean ``< eta(v) - tol_eta``, switch to the first
+    successor of least ``eta``; otherwise, among the successors ``y`` with
+    ``eta(y) <= eta(v) + tol_eta``, switch to the first minimiser of
+    ``l + x(y)`` if that beats the current transition by more than ``tol_x``.
+    ``policy=None`` gives the initial policy: the first-listed cheapest
+    transition (``x = 0``).
+    """
+    arith = g.arith
+    heads, indptr = g.heads, g.indptr
+    if policy is not None and cur is None:
+        cur = g.costs_at(policy) + x[heads[policy]]
+    new = None
+    for r0, r1, lo, hi in g.blocks():
+        if hi == lo:
+            continue
+        h = heads[lo:hi]
+        starts = indptr[r0:r1] - lo
+        ptr = indptr[r0:r1 + 1] - lo
+        c = g.block_costs(lo, hi)
+        cand = c + x.take(h) if x is not None else c
+        jump = None
+        if multi:
+            eh = eta.take(h)
+            be = np.minimum.reduceat(eh, starts)
+            er = eta[r0:r1]
+            jump = np.asarray(be < er - tol_eta, dtype=bool)
+            deg = np.diff(ptr)
+            other = np.asarray(eh > np.repeat(er + tol_eta, deg), dtype=bool)
+            if other.any():
+                cand = cand.copy() if cand is c else cand
+                cand[other] = INF
+        best = np.minimum.reduceat(cand, starts)
+        if cur is None:
+            better = np.ones(r1 - r0, dtype=bool)
+        else:
+            better = np.asarray(best < cur[r0:r1] - tol_x, dtype=bool)
+        if jump is not None:
+            better &= ~jump
+            any_jump = bool(jump.any())
+        else:
+            any_jump = False
+        any_better = bool(better.any())
+        if not (any_better or any_jump):
+            continue
+        if new is None:
+            new = np.empty(g.n, dtype=np.intp) if policy is None else policy.copy()
+        deg = np.diff(ptr)
+        if any_better:
+            first = _first_per_row(np.asarray(cand <= np.repeat(best, deg), dtype=bool), ptr)
+            rows = np.flatnonzero(better)
+            new[r0 + rows] = lo + first[rows]
+        if any_jump:
+            first = _first_per_row(np.asarray(eh <= np.repeat(be, deg), dtype=bool), ptr)
+            rows = np.flatnonzero(jump)
+            new[r0 + rows] = lo + first[rows]
+    return new
+
+
+#: Value-iteration steps behind Howard's initial policy (see :func:`_lookahead`).
+LOOKAHEAD = 5
+
+
+def _lookahead(g: _Graph, steps: int):
+    """``V_steps`` of ``V_{j+1}(v) = min_e l(e) + V_j(f(e))``, ``V_0 = 0``, renormalised (min 0); ``None`` for 0 steps.
+
+    Howard's initial policy is the first-listed minimiser of ``l + V_steps(f)``
+    (for ``steps = 0`` the first-listed cheapest transition). On the gridded
+    systems, whose cost often depends on the state only (every transition of
+    a state ties in ``l``), a few steps halve the number of iterations
+    (``benchmarks/bench_orbit.py``). Blocked over rows like
+    :func:`finite_empc.dp.bellman_step`.
+    """
+    if steps <= 0:
+        return None
+    V = g.arith.zeros(g.n)
+    for _ in range(steps):
+        new = np.empty(g.n, dtype=g.arith.dtype)
+        for r0, r1, lo, hi in g.blocks():
+            if hi > lo:
+                new[r0:r1] = np.minimum.reduceat(g.block_costs(lo, hi) + V.take(g.heads[lo:hi]),
+                                                 g.indptr[r0:r1] - lo)
+        V = new - new.min()
+    return V
+
+
+def _howard(g: _Graph, max_iter: int = 100_000):
     """Howard's policy iteration for the minimum cycle mean on a compressed graph.
 
     Returns ``(eta, x, policy, iterations)`` at convergence: ``eta[v]`` is the
     least cycle mean reachable from ``v``, ``x`` the bias of the final policy.
 
-    Float stopping rule: a state switches its policy transition only when the
-    new value beats the current one by more than ``atol + rtol (|current| +
-    max |l|)`` (``eta`` first, then the bias among successors of tied ``eta``);
-    the iteration stops when no state switches. The ``max |l|`` term covers the
-    round-off of the evaluation (about ``eps`` times path length times
-    ``max |l|``), so float mode cannot cycle on round-off.
+    Stopping rule (float mode): a state switches its policy transition only
+    when the new value beats the current one by more than Howard's own
+    tolerance, ``HOWARD_ATOL + HOWARD_RTOL max |l|`` for the cycle mean and
+    ``HOWARD_ATOL + HOWARD_RTOL (max |l| + max |x|)`` for the bias (``x`` of the
+    current policy); the iteration stops when no state switches. The
+    tolerance exceeds the round-off of the evaluation (see :func:`_evaluate`),
+    so every switch is a true improvement and float mode cannot cycle, also
+    for a system whose tie tolerance is 0. Exact mode: exact comparisons.
+    Each iteration is one pointer-doubling evaluation (``O(n log n)``) and one
+    blocked pass over the transitions (:func:`_improve`).
     """
     arith = g.arith
-    deg = np.diff(g.indptr)
-    starts = g.indptr[:-1]
-    scale = _scale(g)
-    # initial policy: the first-listed cheapest transition
-    best = np.minimum.reduceat(g.costs, starts)
-    policy = _argbest(g, np.arange(g.n), g.costs, best)
+    scale = g.cost_scale()
+    zero = 0 if arith.exact else 0.0
+    tol_eta = zero if arith.exact else HOWARD_ATOL + HOWARD_RTOL * scale
+    policy = _improve(g, None, _lookahead(g, LOOKAHEAD), None, zero, zero, False)
     it = 0
     while True:
         it += 1
         if it > max_iter:
             raise RuntimeError(f"Howard's policy iteration did not converge in {max_iter} iterations")
-        eta, x, _ = _evaluate(g.heads[policy], g.costs[policy], arith)
-        cand = g.costs + x[g.heads]
-        if not _all_equal(eta):
-            # 1. mean improvement: a successor reaching a cheaper cycle
-            eta_h = eta[g.heads]
-            best_eta = np.minimum.reduceat(eta_h, starts)
-            rows = np.flatnonzero(_lt(arith, best_eta, eta, scale))
-            if len(rows):
-                policy = policy.copy()
-                policy[rows] = _argbest(g, rows, eta_h, best_eta)
-                continue
-            eta_rep = np.repeat(eta, deg)
-            same = _le(arith, eta_h, eta_rep, scale) & _le(arith, eta_rep, eta_h, scale)
-            cand[~same] = INF
-        # 2. bias improvement among successors with the same mean:
-        #    min_u l(x, u) + x(f(x, u)) - eta(x) < x(x)
-        best = np.minimum.reduceat(cand, starts)
-        rows = np.flatnonzero(_lt(arith, best - eta, x, scale))
-        if not len(rows):
+        succ, w = g.heads[policy], g.costs_at(policy)
+        eta, x, _ = _evaluate(succ, w, arith)
+        cur = w + x[succ]  # the current transition's value l + x(f), as _improve computes candidates
+        if arith.exact:
+            tol_x = zero
+        else:  # Howard's tolerance plus twice the evaluation's measured inconsistency
+            res = cur - eta - x
+            tol_x = HOWARD_ATOL + HOWARD_RTOL * (scale + float(np.abs(x).max())) + 2 * float(np.abs(res).max())
+        g.howard_tol = tol_x
+        new = _improve(g, eta, x, policy, tol_eta, tol_x, not _all_equal(eta), cur)
+        if new is None:
             return eta, x, policy, it
-        policy = policy.copy()
-        policy[rows] = _argbest(g, rows, cand, best)
-
-
-def _argbest(g: _Graph, rows: np.ndarray, values: np.ndarray, best: np.ndarray) -> np.ndarray:
-    """Per row of ``rows``: the first-listed local transition whose value ties with ``best[row]``."""
-    bound = g.arith.tie_bound(best[rows])
-    if g.uniform:  # every state has the same number d of transitions: 2-D fast path
-        d = g.indptr[1] - g.indptr[0]
-        tied = np.asarray(values.reshape(-1, d)[rows] <= bound[:, None], dtype=bool)
-        return g.indptr[rows] + tied.argmax(axis=1)
-    deg = np.diff(g.indptr)[rows]
-    pos = _segments(g.indptr, rows)
-    rowid = np.repeat(np.arange(len(rows)), deg)
-    tied = np.flatnonzero(np.asarray(values[pos] <= bound[rowid], dtype=bool))
-    r = rowid[tied]
-    first = np.flatnonzero(np.concatenate(([True], r[1:] != r[:-1])))
-    return pos[tied[first]]
+        policy = new
 
 
 def _all_equal(a: np.ndarray) -> bool:
     return bool(np.all(a == a[0])) if len(a) else True
 
 
-def _classes(arith: Arithmetic, eta: np.ndarray, scale: float = 0.0) -> np.ndarray:
-    """Rank per state of its ``eta`` among the distinct values (float: merged within Howard's tolerance)."""
+def _classes(arith: Arithmetic, eta: np.ndarray, tol=0.0) -> np.ndarray:
+    """Rank per state of its ``eta`` among the distinct values (float: merged within ``tol``)."""
     if arith.exact:
         rank = {v: i for i, v in enumerate(sorted(set(eta.tolist())))}
         return np.array([rank[v] for v in eta.tolist()], dtype=np.intp)
     vals = np.unique(eta)
-    cls = np.concatenate(([0], np.cumsum(_lt(arith, vals[:-1], vals[1:], scale))))
+    cls = np.concatenate(([0], np.cumsum(vals[1:] - vals[:-1] > tol)))
     return cls[np.searchsorted(vals, eta)]
 
 
 def _howard_potential(g: _Graph, eta, x, lstar):
     """A potential valid for ``l*`` on every transition, from Howard's result.
 
-    Within a class of equal ``eta`` the potential is ``-x``; classes of higher
-    ``eta`` (only reachable forwards) are shifted down by ``K`` per rank, with
-    ``K`` the least shift that makes every cross-class reduced cost ``>= 0``.
+    Within a class of equal ``eta`` (float: within Howard's tolerance) the
+    potential is ``-x``; classes of higher ``eta`` (only reachable forwards)
+    are shifted down by ``K`` per rank, with ``K`` the least shift that makes
+    every cross-class reduced cost ``>= 0`` (one blocked pass).
     """
     arith = g.arith
     lam = -x
-    rank = _classes(arith, eta, _scale(g))
+    tol = 0.0 if arith.exact else HOWARD_ATOL + HOWARD_RTOL * g.cost_scale()
+    rank = _classes(arith, eta, tol)
     if rank.max() > 0:
-        cross = rank[g.tails] != rank[g.heads]
-        need = -(g.costs[cross] - lstar + lam[g.tails[cross]] - lam[g.heads[cross]])
-        K = max(need.max(), 0) if len(need) else 0
+        K = 0
+        for r0, r1, lo, hi in g.blocks():
+            t, h = g.tails[lo:hi], g.heads[lo:hi]
+            cross = rank.take(t) != rank.take(h)
+            if not cross.any():
+                continue
+            tc, hc = t[cross], h[cross]
+            need = -(g.block_costs(lo, hi)[cross] - lstar + lam[tc] - lam[hc])
+            K = max(K, need.max())
         lam = lam - K * (rank.astype(object) if arith.exact else rank)
     return lam
 
@@ -517,10 +802,14 @@ def optimal_orbit(system: FiniteSystem, *, method: str = "howard", reachable_fro
 
     Notes
     -----
-    Howard: each iteration evaluates the policy by pointer doubling
-    (``O(n log n)``) and improves it with a few vectorised passes over the ``E``
-    transitions; the number of iterations is small in practice (see
-    ``benchmarks/bench_orbit.py``). Karp: ``3 n`` vectorised steps of ``O(E)``.
+    Howard: the initial policy is the first-listed minimiser of ``l +
+    V_5(f)`` (five value-iteration steps, :data:`LOOKAHEAD`); each iteration
+    evaluates the policy by pointer doubling (``O(n log n)``) and improves it
+    in one blocked pass over the ``E`` transitions; the number of iterations
+    is small in practice (see ``benchmarks/bench_orbit.py``). Memory: a few
+    state-sized arrays and block-sized temporaries besides the system's own
+    arrays (plus the returned ``critical`` mask). Karp: ``3 n`` vectorised
+    steps of ``O(E)``.
     See the module docstring for the tie rule and the phase convention.
 
     Examples
@@ -547,33 +836,47 @@ def optimal_orbit(system: FiniteSystem, *, method: str = "howard", reachable_fro
     else:
         lstar, lam = _karp(g)
         iterations = 3
+        if not arith.exact:  # Karp's sums run over n steps: their round-off grows like n eps max |l|
+            scale = g.cost_scale()
+            g.howard_tol = (HOWARD_ATOL + HOWARD_RTOL * (scale + float(np.abs(lam).max()))
+                            + 4 * g.n * np.finfo(float).eps * scale)
     return _certified_orbit(g, lstar, lam, method, iterations)
 
 
-def _scale(g: _Graph) -> float:
-    """``max |l|`` over the graph's transitions (float mode's round-off scale)."""
-    return 0.0 if g.arith.exact or not len(g.costs) else float(np.abs(g.costs).max())
-
-
-def _le(arith: Arithmetic, a, b, scale: float) -> np.ndarray:
-    """Elementwise ``a <= b`` up to ``atol + rtol (|a| + scale)`` (exact: plain ``<=``)."""
-    return ~_lt(arith, b, a, scale) if not arith.exact else np.asarray(a <= b, dtype=bool)
-
-
-def _check_certificate(g: _Graph, lstar, lam, what: str):
+def _check_certificate(g: _Graph, lstar, lam, what: str) -> np.ndarray:
     """Raise unless ``l - l* + lambda(x) - lambda(f(x, u)) >= 0`` on every transition of ``g``.
 
-    Float mode: ``>= -(atol + rtol (|l* + lambda(f(x, u))| + max |l|))``.
+    Returns the critical mask (per local transition: reduced cost ``<= 0``,
+    float: ``<= tau``). Float mode: the reduced cost must be ``>= -tau`` with
+    ``tau = atol + rtol (|l* + lambda(f(x, u))| + max |l|)`` (the system's tie
+    tolerance) ``+ CERT_ATOL + CERT_RTOL (max |l| + max |lambda|)``. One
+    blocked pass over the transitions.
     """
     arith = g.arith
-    ok = _le(arith, lstar + lam[g.heads], g.costs + lam[g.tails], _scale(g))
-    if not ok.all():
-        k = int(np.flatnonzero(~ok)[0])
-        s = g.system
-        p = g.positions[k]
-        raise RuntimeError(
-            f"{what}: certificate failed at transition ({s.states[s.tails[p]]!r}, {s.inputs[p]!r}): reduced cost "
-            f"{g.costs[k] - lstar + lam[g.tails[k]] - lam[g.heads[k]]!r} < 0")
+    scale = g.cost_scale()
+    exact = arith.exact
+    cert_tol = 0.0 if exact else (CERT_ATOL + CERT_RTOL * (scale + (float(np.abs(lam).max()) if len(lam) else 0.0))
+                                  + 2 * g.howard_tol)
+    crit_tol = 0.0 if exact else g.howard_tol
+    crit = np.zeros(len(g.heads), dtype=bool)
+    for r0, r1, lo, hi in g.blocks():
+        lh = lam.take(g.heads[lo:hi])
+        red = g.block_costs(lo, hi) + lam.take(g.tails[lo:hi]) - lstar - lh
+        if exact:
+            bad = np.asarray(red < 0, dtype=bool)
+            crit[lo:hi] = np.asarray(red <= 0, dtype=bool)
+        else:
+            tie = arith.atol + arith.rtol * (np.abs(lh + lstar) + scale)
+            bad = red < -(tie + cert_tol)
+            crit[lo:hi] = red <= tie + crit_tol
+        if bad.any():
+            k = lo + int(np.flatnonzero(bad)[0])
+            s = g.system
+            p = int(g.position(k))
+            raise RuntimeError(
+                f"{what}: certificate failed at transition ({s.states[s.tails[p]]!r}, {s.inputs[p]!r}): reduced cost "
+                f"{red[k - lo]!r} < 0")
+    return crit
 
 
 def _core_cycle(g: _Graph, mask: np.ndarray):
@@ -607,19 +910,17 @@ def _core_cycle(g: _Graph, mask: np.ndarray):
 
 def _certified_orbit(g: _Graph, lstar, lam, method: str, iterations: int) -> Orbit:
     arith, s = g.arith, g.system
-    _check_certificate(g, lstar, lam, f"optimal_orbit(method={method!r})")
-    crit_local = _le(arith, g.costs + lam[g.tails], lstar + lam[g.heads], _scale(g))
+    crit_local = _check_certificate(g, lstar, lam, f"optimal_orbit(method={method!r})")
     cyc, unique = _core_cycle(g, crit_local)
     if cyc is None:
         raise RuntimeError(f"optimal_orbit(method={method!r}): the critical subgraph has no cycle")
-    pos = [int(g.positions[e]) for e in cyc]
+    pos = [int(g.position(e)) for e in cyc]
     total = sum((s.costs[p] for p in pos), arith.zeros(1)[0])
     mean = _div(arith, total, len(pos))
     if arith.exact and mean != lstar:
         raise RuntimeError(f"optimal_orbit(method={method!r}): returned cycle has mean {mean} != l* = {lstar}")
     states = tuple(s.states[s.tails[p]] for p in pos)
-    critical = np.zeros(s.n_transitions, dtype=bool)
-    critical[g.positions[crit_local]] = True
+    critical = g.global_mask(crit_local)
     critical.setflags(write=False)
     considered = np.zeros(s.n_states, dtype=bool)
     considered[g.states] = True
@@ -650,12 +951,18 @@ class OrbitCosts:
         pairs, starting at its lowest-index state), or ``None``.
     positions : list
         Per ``p``: tuple of CSR positions of that walk, or ``None``.
+    tolerance : float
+        Float mode: two mean costs within ``tolerance`` count as equal in
+        :attr:`best_period` (the system's tie tolerance ``atol + rtol |m|``
+        plus ``8 eps max |l|``, the round-off of a mean of ``p`` costs); 0 in
+        exact mode.
     """
 
     periods: np.ndarray = field(compare=False)
     mean_costs: np.ndarray = field(compare=False)
     walks: list = field(compare=False)
     positions: list = field(compare=False)
+    tolerance: float = field(default=0.0, compare=False)
 
     def mean_cost(self, p: int):
         """``l^p(Pi^p)`` for one period ``p``."""
@@ -670,7 +977,8 @@ class OrbitCosts:
         if not finite:
             raise ValueError("no closed walk of length <= P exists")
         m = min(self.mean_costs[i] for i in finite)
-        return int(next(i for i in finite if self.mean_costs[i] == m)) + 1
+        bound = m + self.tolerance if self.tolerance else m  # exact mode: no float enters
+        return int(next(i for i in finite if self.mean_costs[i] <= bound)) + 1
 
 
 def orbit_costs(system: FiniteSystem, max_period: int) -> OrbitCosts:
@@ -699,20 +1007,33 @@ def orbit_costs(system: FiniteSystem, max_period: int) -> OrbitCosts:
     -----
     A (min,+) dynamic program over walk lengths, run for all start states at
     once in chunks: a closed walk is counted at its lowest-index state ``s``,
-    so the walks from ``s`` only visit states ``>= s``. Pruning: with the
+    so the walks from ``s`` only visit states ``>= s``; more, only states on a
+    cycle of the graph of the states not yet processed (processed starts are
+    removed and the removal cascades to states left without a live successor
+    or predecessor), and starts that are no longer on such a cycle are
+    skipped (on oscillator grids this leaves about 30 % of the work).
+    Pruning: with the
     reduced costs ``r = l - l* + lambda(x) - lambda(f(x, u)) >= 0`` of the
     optimal orbit's certificate, a closed walk of reduced cost ``<= T`` uses
-    only transitions with ``r <= T``; the DP runs first on those (``T`` = the
-    2 %, 10 %, 30 % quantiles of ``r``, then all transitions), restricted to
-    states with a successor and a predecessor among them, and keeps the
-    answer for each ``p`` whose best walk has reduced cost ``<= T`` (then it is
-    exact). Cost per round ``O(P S_T E_T / 2)`` elementary operations for the
-    ``S_T`` states and ``E_T`` transitions kept (``S``, ``E`` in the worst
-    case: ``P`` steps of a ``(chunk x E_T)`` gather and segment minimum),
-    memory ``O(chunk E_T)`` with ``chunk E_T <= 2^21`` (16 MB of float64).
-    Each reported walk is rebuilt by a single-start DP (``O(p E)`` time,
-    ``O(p S)`` memory). Exact on exact systems (object arrays: slower by a
-    large constant). Measured timings: ``docs/orbits.md``.
+    only transitions with ``r <= T``. The DP runs first on those with ``T`` =
+    the 2 % quantile of ``r``, restricted to states with a successor and a
+    predecessor among them, and keeps the answer for each ``p`` whose best walk
+    has reduced cost ``<= T`` (then it is exact). A walk found of reduced cost
+    ``R_p > T`` bounds the best one, so the next round only needs ``r <= R_p``:
+    while every open ``p`` has such a bound, the next ``T`` is the least bound
+    (at least doubled, at most the largest), for the lengths up to the largest
+    ``p`` it can settle; otherwise the 10 %, 30 % quantiles, then all
+    transitions. Cost per round ``O(P S_T E_T / 2)`` elementary operations for
+    the ``S_T`` states and ``E_T`` transitions kept (``S``, ``E`` in the worst
+    case), as ``P`` steps of a gather and a segment minimum over a
+    state-major ``(E_T x chunk)`` array, ``chunk E_T <= 2^15`` (it stays in
+    cache). Each reported walk is rebuilt by a single-start DP (``O(p E)``
+    time, ``O(p S)`` memory). Exact on exact systems (object arrays: slower by
+    a large constant). On oscillator grids the reduced-cost pruning rarely
+    helps for ``p`` that are not multiples of ``p*``: there ``R_p`` exceeds
+    the largest ``r`` (``harmonic_oscillator(spacing=0.048)``: ``R_p`` up to
+    2.7, ``max r = 0.72``), so the last round is the full DP. Measured
+    timings: ``benchmarks/bench_orbit.py``.
 
     Examples
     --------
@@ -745,19 +1066,30 @@ def orbit_costs(system: FiniteSystem, max_period: int) -> OrbitCosts:
     red[...] = INF
     red[ok] = (system.costs - lstar + lam[system.tails] - lam[system.heads])[ok]
     finite_red = red[ok]
-    levels = sorted(set(np.quantile(np.asarray(finite_red, dtype=float), [0.02, 0.1, 0.3]).tolist()))
-    thresholds = [t for t in levels if t < float(finite_red.max())] + [INF]
+    rmax = float(finite_red.max()) if len(finite_red) else 0.0
+    levels = [t for t in sorted(set(np.quantile(np.asarray(finite_red, dtype=float), [0.02, 0.1, 0.3]).tolist()))
+              if t < rmax] + [INF]
     todo = np.ones(P, dtype=bool)
-    for T in thresholds:
+    bound = np.full(P, INF)          # reduced cost of the best walk found so far, per length
+    found = [None] * P               # (total, start, positions) of that walk
+    T, level = levels[0], 1
+    while todo.any():
         keep = ok & (np.asarray(red <= T, dtype=bool) if T != INF else ok)
         pos = np.flatnonzero(keep)
-        Pmax = int(np.flatnonzero(todo).max()) + 1
+        want = todo & (bound <= T) if T != INF and np.isfinite(bound[todo]).all() else todo
+        if not want.any():
+            want = todo
+        Pmax = int(np.flatnonzero(want).max()) + 1
         tot, start = _closed_walk_dp(system, pos, Pmax)
         for k in np.flatnonzero(todo[:Pmax]).tolist():
             if tot[k] == INF:
                 if T == INF:
                     todo[k] = False
                 continue
+            rk = float(tot[k] - lstar * (k + 1))
+            if rk < bound[k] or found[k] is None:
+                bound[k] = rk
+                found[k] = (tot[k], int(start[k]), pos)
             if T != INF and not np.asarray(arith.is_tied(tot[k] - lstar * (k + 1), T), dtype=bool):
                 continue  # a cheaper walk might use a transition above the threshold
             means[k] = _div(arith, tot[k], k + 1)
@@ -767,8 +1099,31 @@ def orbit_costs(system: FiniteSystem, max_period: int) -> OrbitCosts:
             walks[k] = (tuple(system.states[system.tails[q]] for q in walk), tuple(system.inputs[q] for q in walk))
         if not todo.any():
             break
+        # next threshold: a found walk of reduced cost R bounds the best one, so the
+        # transitions with r <= R suffice (smallest bounds first, at least doubling)
+        b = bound[todo]
+        nxt = levels[level] if level < len(levels) else INF
+        if np.isfinite(b).all():
+            cand = max(float(b.min()) * 2, float(np.sort(b)[len(b) // 2]))
+            T_new = min(max(cand, T * 2 if T > 0 else cand), float(b.max()))
+            T_new = max(T_new, float(b.min()))
+            if T_new >= nxt:
+                T_new, level = nxt, level + 1
+        else:
+            T_new, level = nxt, level + 1
+        if T_new != INF:
+            T_new = T_new + abs(T_new) * 1e-12 + 1e-300  # float T: keep the bounding walk inside
+            if T_new >= rmax:
+                T_new = INF
+        T = T_new
+    tol = 0.0
+    if not arith.exact:
+        fin = means[np.isfinite(means)]
+        m = float(fin.min()) if len(fin) else 0.0
+        scale = float(np.abs(system.costs).max()) if system.n_transitions else 0.0
+        tol = arith.atol + arith.rtol * abs(m) + 8 * np.finfo(float).eps * scale
     return OrbitCosts(periods=np.arange(1, P + 1), mean_costs=arith.output_array(means), walks=walks,
-                      positions=positions)
+                      positions=positions, tolerance=tol)
 
 
 def _closed_walk_dp(system: FiniteSystem, positions: np.ndarray, P: int):
@@ -797,36 +1152,68 @@ def _closed_walk_dp(system: FiniteSystem, positions: np.ndarray, P: int):
     p_src, p_dst = loc[t[sel]][order], loc[h[sel]][order]
     p_cost = system.costs[positions[sel]][order]
     N = len(nodes)
-    s0 = 0
-    while s0 < N:
-        keep = (p_src >= s0) & (p_dst >= s0)
-        src, dst, c = p_src[keep] - s0, p_dst[keep] - s0, p_cost[keep]
-        m = N - s0
+    # States still able to lie on a closed walk whose lowest state is not yet
+    # processed: on a cycle of the graph of the remaining states. Processed
+    # starts are removed and the removal cascades (counts of live successors
+    # and predecessors, as in _prune), so later starts skip dead states.
+    live = np.ones(N, dtype=bool)
+    outc = np.bincount(p_src, minlength=N)
+    inc = np.bincount(p_dst, minlength=N)
+    in_ptr = _ptr(p_dst, N)                      # p_* are sorted by p_dst
+    out_order = np.argsort(p_src, kind="stable")
+    out_ptr = _ptr(p_src, N)
+    succ_of = p_dst[out_order]
+
+    def remove(states):
+        while len(states):
+            live[states] = False
+            su = succ_of[_segments(out_ptr, states)]
+            pr = p_src[_segments(in_ptr, states)]
+            np.subtract.at(inc, su, 1)
+            np.subtract.at(outc, pr, 1)
+            cand = np.unique(np.concatenate((su, pr)))
+            states = cand[live[cand] & ((inc[cand] <= 0) | (outc[cand] <= 0))]
+
+    while live.any():
+        A = np.flatnonzero(live)
+        keep = live[p_src] & live[p_dst]
+        lloc = np.full(N, -1, dtype=np.intp)
+        lloc[A] = np.arange(len(A))
+        src, dst, c = lloc[p_src[keep]], lloc[p_dst[keep]], p_cost[keep]
+        m = len(A)
         E = len(src)
         if E == 0:
             break
-        b = max(1, min(m, (1 << 21) // E, max(32, N // 8)))
+        s0 = A  # local -> chunk-graph state (for best_start below)
+        b = max(1, min(m, (1 << 15) // E, max(32, N // 8)))
         heads_with = np.flatnonzero(np.bincount(dst, minlength=m))
         seg = np.searchsorted(dst, heads_with)
         rows = np.arange(b)
-        D = np.empty((b, m), dtype=arith.dtype)
+        # state-major layout (m, b): the gather D[src] copies contiguous rows and the
+        # segment minimum runs over contiguous rows (much faster than along axis 1)
+        D = np.empty((m, b), dtype=arith.dtype)
         D[...] = INF
         D[rows, rows] = 0
-        below = np.arange(m)[None, :] < rows[:, None]
+        below = np.arange(m)[:, None] < rows[None, :]
+        has_below = bool(below.any())
+        cand = np.empty((E, b), dtype=arith.dtype)
+        cc = c[:, None]
         for k in range(P):
-            cand = D[:, src] + c[None, :]
-            Dn = np.empty((b, m), dtype=arith.dtype)
+            np.take(D, src, axis=0, out=cand)
+            np.add(cand, cc, out=cand)
+            Dn = np.empty((m, b), dtype=arith.dtype)
             Dn[...] = INF
-            Dn[:, heads_with] = np.minimum.reduceat(cand, seg, axis=1)
-            Dn[below] = INF
+            Dn[heads_with] = np.minimum.reduceat(cand, seg, axis=0)
+            if has_below:
+                Dn[below] = INF
             D = Dn
             diag = D[rows, rows]
             i = int(np.argmin(diag)) if not arith.exact else min(range(b), key=lambda r: (diag[r], r))
             if diag[i] != INF and (best[k] == INF or _lt(arith, np.asarray([diag[i]], dtype=arith.dtype),
                                                          np.asarray([best[k]], dtype=arith.dtype))[0]):
                 best[k] = diag[i]
-                best_start[k] = nodes[s0 + i]
-        s0 += b
+                best_start[k] = nodes[s0[i]]
+        remove(A[:b])
     return best, best_start
 
 

@@ -277,3 +277,35 @@ def test_float_matches_exact_on_a_larger_system():
     assert f.margin == pytest.approx(float(e.margin), rel=1e-9, abs=1e-9)
     assert f.orbit.positions == e.orbit.positions
     assert np.allclose(f.rotated_cost, np.asarray(e.rotated_cost, dtype=float), atol=1e-6)
+
+
+@settings(max_examples=60)
+@given(systems(max_states=6, max_out=3))
+def test_storage_with_tiny_blocks_is_the_same(system):
+    """Blocked passes (row blocks of 1 transition, sort blocks of 2) give the identical exact certificate."""
+    import finite_empc.dp as dp
+    import finite_empc.orbits as orbits
+
+    ref = storage_function(system)
+    old = dp.BLOCK, orbits.SORT_BLOCK
+    try:
+        dp.BLOCK, orbits.SORT_BLOCK = 1, 2
+        got = storage_function(system)
+    finally:
+        dp.BLOCK, orbits.SORT_BLOCK = old
+    assert got.margin == ref.margin and got.storage == ref.storage
+    assert got.orbit.positions == ref.orbit.positions
+    check_rotated(system, got)
+
+
+def test_storage_on_a_zero_tolerance_float_system():
+    from finite_empc.models import economic_growth
+
+    s = economic_growth(first_step=1e-2, ratio=1.5)
+    assert s.arithmetic.atol == 0 and s.arithmetic.rtol == 0
+    cert = storage_function(s)
+    assert cert.orbit.period == 1
+    rot = cert.rotated_cost
+    off = ~cert.on_orbit & np.isfinite(rot)
+    assert np.all(rot[off] >= cert.margin - 1e-9)
+    assert np.all(np.abs(rot[cert.on_orbit]) <= 1e-9)

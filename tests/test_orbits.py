@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from finite_empc.arithmetic import Arithmetic
 from finite_empc.models import motivating_example
 from finite_empc.orbits import Orbit, optimal_orbit, orbit_costs
 from finite_empc.system import FiniteSystem
@@ -364,3 +365,110 @@ def test_orbit_costs_motivating_and_multi_lap():
     s = FiniteSystem.from_transitions([(0, 0, 1, 1), (1, 0, 0, 2)])
     oc = orbit_costs(s, 3)
     assert oc.mean_costs[0] == math.inf and oc.mean_costs[1] == Fraction(3, 2) and oc.walks[2] is None
+
+
+# ------------------------------------------------------------------ blocked kernels, memory, tolerances
+@settings(max_examples=60)
+@given(systems(max_states=7, max_out=4))
+def test_tiny_blocks_give_the_same_answer(system):
+    """Row blocks of 1-3 transitions and sort blocks of 2 edges: the same exact answer as one block."""
+    import finite_empc.dp as dp
+    import finite_empc.orbits as orbits
+
+    if not simple_cycles(system):
+        return
+    ref = optimal_orbit(system)
+    old = dp.BLOCK, orbits.SORT_BLOCK
+    try:
+        for block in (1, 3):
+            dp.BLOCK, orbits.SORT_BLOCK = block, 2
+            for x0 in (None, system.states[0]):
+                try:
+                    want = ref if x0 is None else None
+                    got = optimal_orbit(system, reachable_from=x0)
+                except ValueError:
+                    continue
+                if want is not None:
+                    assert got.positions == want.positions and got.unique == want.unique
+                    assert np.array_equal(got.critical, want.critical)
+                check_certificate(system, got)
+    finally:
+        dp.BLOCK, orbits.SORT_BLOCK = old
+
+
+@settings(max_examples=60)
+@given(st.integers(1, 30), st.integers(0, 60), st.integers(0, 10**6))
+def test_pred_csr_matches_argsort(n, E, seed):
+    from finite_empc.orbits import _pred_csr
+    import finite_empc.orbits as orbits
+
+    rng = np.random.default_rng(seed)
+    src = rng.integers(0, n, E).astype(np.int32)
+    dst = rng.integers(0, n, E).astype(np.int32)
+    keep = rng.random(E) < 0.7
+    old = orbits.SORT_BLOCK
+    try:
+        orbits.SORT_BLOCK = 4
+        for k in (None, keep):
+            ptr, s_by_d = _pred_csr(n, src, dst, k)
+            sel = np.ones(E, bool) if k is None else k
+            order = np.argsort(dst[sel], kind="stable")
+            assert s_by_d.dtype == np.int32
+            assert np.array_equal(s_by_d, src[sel][order])
+            assert np.array_equal(np.diff(ptr), np.bincount(dst[sel], minlength=n))
+    finally:
+        orbits.SORT_BLOCK = old
+
+
+def test_graph_shares_the_system_arrays_when_nothing_is_pruned():
+    from finite_empc.orbits import _compress
+
+    s = FiniteSystem.from_arrays([0, 0, 1, 2], [1, 2, 0, 0], [1.0, 2.0, 3.0, 4.0])
+    g = _compress(s, np.ones(s.n_states, dtype=bool))
+    assert g.heads is s.heads and g.costs is s.costs and g.identity
+    g = _compress(s, np.array([True, True, False]))
+    assert not g.identity and g.heads.dtype == np.int32 and list(g.position(np.arange(len(g.heads)))) == [0, 2]
+
+
+def test_zero_tie_tolerance_float_system_converges():
+    """Tie tolerance 0 (only equal floats tie): Howard's own tolerance stops it, no cycling on round-off."""
+    from finite_empc.models import economic_growth
+
+    s = economic_growth(first_step=1e-4, ratio=1.3)
+    assert s.arithmetic.atol == 0 and s.arithmetic.rtol == 0
+    loops = s.costs[s.heads == s.tails]
+    for method in ("howard", "karp"):
+        orb = optimal_orbit(s, method=method)
+        assert orb.period == 1  # the optimal steady state
+        assert abs(orb.mean_cost - loops.min()) <= 1e-12 * (1 + abs(loops.min()))
+    # random float costs of mixed magnitudes with a zero tolerance, against the exact answer
+    rng = np.random.default_rng(7)
+    for trial in range(20):
+        n, d = 60, 4
+        src, dst = np.repeat(np.arange(n), d), rng.integers(0, n, n * d)
+        cost = rng.random(n * d) * 10.0 ** rng.integers(-3, 4) + 1e3 * rng.integers(0, 2)
+        fs = FiniteSystem.from_arrays(src, dst, cost, input=np.tile(np.arange(d), n))
+        fs.arithmetic = Arithmetic(False, 0.0, 0.0)  # only equal floats tie
+        ex = FiniteSystem.from_arrays(src, dst, np.array([Fraction(float(c)) for c in cost], dtype=object),
+                                      input=np.tile(np.arange(d), n), exact=True)
+        f, e = optimal_orbit(fs), optimal_orbit(ex)
+        assert abs(f.mean_cost - float(e.mean_cost)) <= 1e-12 * (1 + np.abs(cost).max())
+
+
+def test_howard_tolerance_is_documented():
+    import finite_empc.orbits as orbits
+
+    for name in ("HOWARD_ATOL", "HOWARD_RTOL", "CERT_ATOL", "CERT_RTOL"):
+        assert name in orbits.__doc__
+
+
+def test_best_period_ignores_float_round_off():
+    """Laps of one optimal cycle have equal means; float sums may differ in the last ulp."""
+    costs = [0.1, 0.2, 0.3]
+    s = FiniteSystem.from_arrays([0, 1, 2], [1, 2, 0], costs, exact=False)
+    oc = orbit_costs(s, 12)
+    vals = [oc.mean_cost(p) for p in (3, 6, 9, 12)]
+    assert max(vals) - min(vals) < 1e-15
+    assert oc.best_period == 3
+    assert oc.tolerance > 0
+    assert orbit_costs(FiniteSystem.from_arrays([0, 1, 2], [1, 2, 0], [1, 2, 3]), 6).tolerance == 0
