@@ -33,7 +33,6 @@ from finite_empc.orbits import optimal_orbit
 from finite_empc.paper import paper_series
 
 PAPER_LSTAR = -0.205615697834115
-ORBIT_MAX = 60_000_000  # optimal_orbit above this many transitions needs more than the 8 GB budget
 # the paper's numbers, as copied from its figure files into finite_empc/paper_data/
 PAPER_ORBIT = np.array(paper_series("ss")["orbit"]).T
 
@@ -84,19 +83,9 @@ def oscillator_study(spacing, *, aligned=False, table=False, report_stay=True):
     print(f"DP step {step * 1e3:.0f} ms ({step / s.n_transitions * 1e9:.1f} ns/transition)")
     x0 = {k: s.locate(v) for k, v in oscillator_initial_states().items()}
     t = time.perf_counter()
-    if s.n_transitions <= ORBIT_MAX:
-        orbit = optimal_orbit(s, reachable_from=x0["x0^1"])
-        lstar_grid, period, cyc_states = orbit.mean_cost, orbit.period, list(orbit.states[:orbit.period])
-        what = "optimal grid orbit"
-    else:
-        # optimal_orbit (Howard, finite_empc.orbits) needed > 15 GB here: use the limit cycle of LDE-MPC
-        # (N = 50) instead -- an upper bound on l*_grid -- and say so
-        lin50 = solve(s, 50, "linear")
-        cl = closed_loop(s, x0["x0^1"], horizon=50, discount="linear", steps=60, solution=lin50, mean_cost=PAPER_LSTAR)
-        del lin50
-        orbit = None
-        lstar_grid, period, cyc_states = cl.average_cost, cl.period, list(cl.cycle.states)
-        what = "LDE-MPC (N=50) limit cycle, NOT the certified grid optimum (optimal_orbit skipped: memory)"
+    orbit = optimal_orbit(s, reachable_from=x0["x0^1"])
+    lstar_grid, period, cyc_states = orbit.mean_cost, orbit.period, list(orbit.states[:orbit.period])
+    what = "optimal grid orbit"
     t_orbit = time.perf_counter() - t
     xo = s.coordinates[cyc_states]
     dist = max(np.abs(xo - p).max(axis=1).min() for p in PAPER_ORBIT)
@@ -104,14 +93,14 @@ def oscillator_study(spacing, *, aligned=False, table=False, report_stay=True):
           f"(paper {PAPER_LSTAR:.7f}; {100 * (lstar_grid - PAPER_LSTAR) / abs(PAPER_LSTAR):+.2f} %), "
           f"farthest paper orbit point from the grid orbit: {dist:.4f} (spacing {max(s.spacing):.4f}); peak RSS {peak_gb():.2f} GB")
     t = time.perf_counter()
-    ref = refine_orbit(s, orbit if orbit is not None else cyc_states)
+    ref = refine_orbit(s, orbit)
     print(f"refined ({time.perf_counter() - t:.2f} s): l* = {ref.mean_cost:.10f}, minus paper {ref.mean_cost - PAPER_LSTAR:+.2e}, "
           f"gap l*_grid - l* = {ref.gap:.3e}, period {ref.period} (minimal {ref.minimal_period}), violation {ref.max_violation:.1e}")
     t = time.perf_counter()
     sols = (solve(s, 50, "undiscounted"), solve(s, 50, "linear"))
     t_solve = time.perf_counter() - t
     t = time.perf_counter()
-    ref_cost = orbit if orbit is not None else lstar_grid
+    ref_cost = orbit
     schemes = [("undiscounted", "undiscounted", 1), ("linear", "linear", 1), ("p*-step", "undiscounted", 6)]
     tab = horizon_sweep(s, x0["x0^1"], range(2, 51), schemes, mean_cost=ref_cost, p=6, solutions=sols)
     loops = {}

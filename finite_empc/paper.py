@@ -184,7 +184,7 @@ def _fig_motiv_exmp(run: _Run):
 QUALITY = {
     "quick": dict(spacing=0.048, aligned=False, period_spacing=0.048, max_period=24, growth=(1e-8, 1.15),
                   convergence=(), growth_max_N=1000),
-    "default": dict(spacing=0.01, aligned=True, period_spacing=0.048, max_period=100, growth=(1e-9, 1.06),
+    "default": dict(spacing=0.01, aligned=True, period_spacing=0.03, max_period=100, growth=(1e-9, 1.06),
                     convergence=(0.048, 0.02, 0.01), growth_max_N=10000),
     "fine": dict(spacing=0.0052, aligned=True, period_spacing=0.03, max_period=100, growth=(1e-10, 1.03),
                  convergence=(0.048, 0.02, 0.01, 0.0052), growth_max_N=10000),
