@@ -29,7 +29,6 @@ one must be picked, the first-listed transition is (see
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np

@@ -519,7 +519,6 @@ def _improve(g: _Graph, eta, x, policy, tol_eta, tol_x, multi: bool, cur=None):
     ``policy=None`` gives the initial policy: the first-listed cheapest
     transition (``x = 0``).
     """
-    arith = g.arith
     heads, indptr = g.heads, g.indptr
     if policy is not None and cur is None:
         cur = g.costs_at(policy) + x[heads[policy]]

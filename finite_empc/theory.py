@@ -1288,7 +1288,6 @@ def recursive_feasibility(solution: Solution, orbit, storage, *, C=None, initial
     else:
         C = arith.number(C, f"C={C!r}")
     Nmax = solution.horizon
-    S = system.n_states
     # g[N-1, x] = V_N(x) - (N+1)/2 l* + lambda(x) + bar_lambda
     g = []
     for N in range(1, Nmax + 1):

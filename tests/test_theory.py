@@ -321,10 +321,16 @@ def test_lde_mpc_average_performance_reaches_l_star_exactly(ex):
 @given(SYSTEMS)
 def test_practical_stability_for_minimal_orbits(ex):
     """Theorem 'Practical asymptotic stability' on horizons 1..H: the closed loop is stable (discrete distance)
-    from some N <= H on, and delta_1(N) of eq. (prac_lyap_decr2) on the last horizons is small against the
-    margin (delta_1 in L is asymptotic; here: delta_1(H) < margin, which is what the stability needs)."""
+    from some N on, and delta_1(N) of eq. (prac_lyap_decr2) on the last horizons is small against the
+    margin (delta_1 in L is asymptotic; here: delta_1 at the last horizon < margin, which is what the
+    stability needs). The theorem only says "for N large enough": a cheap self-loop with an expensive
+    exit keeps LDE-MPC off the orbit up to a threshold horizon (e.g. self-loop cost 1015/997, exit
+    7333/997 + 1424/997: stable only from N = 17), so if stability is not reached within 1..H the
+    range is extended to 4 H, as in test_lde_mpc_average_performance_reaches_l_star_exactly."""
     sol = solve(ex.system, H)
     r = practical_stability(sol, ex.orbit, ex.storage)
+    if r.stable_from is None:
+        r = practical_stability(solve(ex.system, 4 * H), ex.orbit, ex.storage)
     assert r.stable_from is not None, f"{r.failures[-1]}; {_shown(ex)}"
     assert r.delta_1.values[-1] < ex.margin, _shown(ex)
     assert all(isinstance(v, Fraction) for v in r.delta_1.values)  # exact
@@ -492,3 +498,19 @@ def test_lde_mpc_needs_about_twice_the_horizon_to_leave_a_cheap_trap():
     # the strong turnpike constant over 1..30 is 14 for LDE-MPC, 7 undiscounted: N - Q = N while waiting
     assert strong_turnpike_constant(solve(s, 30), orbit, 0.5).constant == 14
     assert strong_turnpike_constant(solve(s, 30, "undiscounted"), orbit, 0.5).constant == 7
+
+
+def test_practical_stability_needs_a_long_enough_horizon():
+    """Found by the property test above (random profile): a cheap self-loop at 3 (cost 1015/997) whose
+    only exit costs 7333/997 + 1424/997 keeps LDE-MPC at 3 for N <= 16; from N = 17 on the closed loop
+    converges to the orbit (0,), as Theorem 'Practical asymptotic stability' allows ("N large enough")."""
+    from finite_empc.orbits import optimal_orbit
+
+    F = Fraction
+    system = FiniteSystem.from_transitions([
+        (0, 0, 0, F(0)), (1, 0, 0, F(1424, 997)), (2, 0, 0, F(1972, 997)), (3, 0, 3, F(1488, 997)),
+        (3, 1, 3, F(1015, 997)), (3, 2, 1, F(7333, 997)), (4, 0, 0, F(1525, 997))])
+    storage = {0: F(539, 997), 1: F(840, 997), 2: F(487, 997), 3: F(-2933, 997), 4: F(976, 997)}
+    r = practical_stability(solve(system, 40), optimal_orbit(system), storage)
+    assert r.stable_from == 17
+    assert r.delta_1.values[-1] < F(1015, 997)  # below the margin
