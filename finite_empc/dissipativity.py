@@ -52,21 +52,49 @@ __all__ = [
     "orbit_distance",
     "reachability",
     "local_controllability_steps",
+    "orbit_positions",
 ]
 
 
-def _check_orbit(system: FiniteSystem, orbit: Orbit) -> np.ndarray:
-    """CSR positions of the orbit's lap, checked against ``system``."""
-    if not isinstance(orbit, Orbit):
-        raise TypeError(f"orbit: expected an Orbit (from optimal_orbit), got {type(orbit).__name__}")
-    pos = np.asarray(orbit.positions, dtype=np.intp)
-    if len(pos) == 0 or pos.min() < 0 or pos.max() >= system.n_transitions:
-        raise ValueError(f"orbit positions {orbit.positions!r} are not transitions of {system!r}")
-    tails, heads = system.tails[pos], system.heads[pos]
-    ok = [system.states[t] == x and system.inputs[p] == u for t, p, x, u in zip(tails, pos, orbit.states, orbit.inputs)]
-    if not all(ok) or not np.array_equal(np.roll(tails, -1), heads):
-        raise ValueError(f"orbit {orbit.pairs!r} is not a closed walk of this system's transitions")
-    return pos
+def orbit_positions(system: FiniteSystem, orbit) -> np.ndarray:
+    """CSR positions of the lap of ``orbit``, checked against ``system``.
+
+    ``orbit`` is an :class:`~finite_empc.orbits.Orbit` or any object with
+    ``.states`` and ``.inputs`` (one lap, e.g. a planted orbit of
+    :mod:`finite_empc.strategies`); every pair must be a transition of
+    ``system`` leading to the lap's next state.
+
+    Raises
+    ------
+    TypeError
+        If ``orbit`` has no ``.states``/``.inputs``.
+    ValueError
+        If the lap is empty or not a closed walk of the system's transitions
+        (naming the offending pair).
+    """
+    if isinstance(orbit, (str, bytes)) or not hasattr(orbit, "states") or not hasattr(orbit, "inputs"):
+        raise TypeError(f"orbit: expected an Orbit (from optimal_orbit) or an object with .states and .inputs, "
+                        f"got {type(orbit).__name__}")
+    states, inputs = tuple(orbit.states), tuple(orbit.inputs)
+    if len(states) == 0 or len(states) != len(inputs):
+        raise ValueError(f"orbit has {len(states)} states and {len(inputs)} inputs; expected p >= 1 of each")
+    pos = []
+    for k, (x, u) in enumerate(zip(states, inputs)):
+        try:
+            p = system.position_of(x, u)
+        except ValueError as err:
+            raise ValueError(f"orbit is not a closed walk of this system's transitions: pair #{k} {(x, u)!r}: "
+                             f"{err}") from None
+        y = system.states[system.heads[p]]
+        nxt = states[(k + 1) % len(states)]
+        if y != nxt:
+            raise ValueError(f"orbit is not a closed walk of this system's transitions: pair #{k} {(x, u)!r} "
+                             f"leads to {y!r}, not to the orbit's next state {nxt!r}")
+        pos.append(p)
+    return np.asarray(pos, dtype=np.intp)
+
+
+_check_orbit = orbit_positions
 
 
 # =====================================================================

@@ -56,6 +56,7 @@ import numpy as np
 
 from .arithmetic import isfinite
 from .discount import linear
+from .dissipativity import local_controllability_steps, orbit_distance, orbit_positions
 from .dp import Solution, cost, solve, trajectory
 from .system import FiniteSystem
 
@@ -417,34 +418,17 @@ def _horizons(solution, horizons, lo=1, hi=None):
 
 
 def _orbit_positions(system: FiniteSystem, orbit) -> tuple:
-    if not hasattr(orbit, "states") or not hasattr(orbit, "inputs"):
-        raise TypeError(f"orbit: expected an object with .states and .inputs (an Orbit), got {type(orbit).__name__}")
-    states, inputs = tuple(orbit.states), tuple(orbit.inputs)
-    if len(states) == 0 or len(states) != len(inputs):
-        raise ValueError(f"orbit has {len(states)} states and {len(inputs)} inputs; expected p >= 1 of each")
-    pos = []
-    for k, (x, u) in enumerate(zip(states, inputs)):
-        try:
-            p = system.position_of(x, u)
-        except ValueError as err:
-            raise ValueError(f"orbit pair #{k} {(x, u)!r}: {err}") from None
-        y = system.states[system.heads[p]]
-        if y != states[(k + 1) % len(states)]:
-            raise ValueError(f"orbit pair #{k} {(x, u)!r} leads to {y!r}, not to the orbit's next state "
-                             f"{states[(k + 1) % len(states)]!r}")
-        pos.append(int(p))
-    return tuple(pos)
+    return tuple(int(p) for p in orbit_positions(system, orbit))
 
 
 def orbit_pair_distance(system: FiniteSystem, orbit) -> np.ndarray:
     """``||(x, u)||_Pi`` per CSR position (Definition 'Optimal periodic orbit').
 
-    For an :class:`~finite_empc.orbits.Orbit` this is
-    :func:`finite_empc.dissipativity.orbit_distance` (``inputs="auto"``);
-    for any other orbit object (e.g. a planted one) the same rule: plain
-    systems use the discrete metric (0 on the orbit's transitions, 1
-    elsewhere), gridded systems the Euclidean distance of the state
-    coordinates and, where every input label is a number (or a tuple of
+    :func:`finite_empc.dissipativity.orbit_distance` (``inputs="auto"``), for
+    an :class:`~finite_empc.orbits.Orbit` or any orbit object (e.g. a planted
+    one): plain systems use the discrete metric (0 on the orbit's
+    transitions, 1 elsewhere), gridded systems the Euclidean distance of the
+    state coordinates and, where every input label is a number (or a tuple of
     numbers), of the input labels, to the nearest ``Pi(k)``.
 
     Examples
@@ -455,67 +439,7 @@ def orbit_pair_distance(system: FiniteSystem, orbit) -> np.ndarray:
     >>> orbit_pair_distance(s, PlantedOrbit((0, 1), (1, 0), (2, 3), 0, 2, True)).tolist()
     [1.0, 1.0, 0.0, 0.0]
     """
-    from .dissipativity import _input_coordinates, orbit_distance
-    from .orbits import Orbit
-
-    if isinstance(orbit, Orbit):
-        return orbit_distance(system, orbit)
-    pos = np.asarray(_orbit_positions(system, orbit), dtype=np.intp)
-    if system.coordinates is None:
-        d = np.ones(system.n_transitions)
-        d[pos] = 0.0
-        return d
-    X = np.asarray(system.coordinates, dtype=float)
-    U = _input_coordinates(system.inputs)
-    xt = X[system.tails]
-    d = np.full(system.n_transitions, np.inf)
-    for p in pos:  # one vectorised pass per orbit point (p is small)
-        sq = ((xt - X[system.tails[p]]) ** 2).sum(axis=1)
-        if U is not None:
-            sq = sq + ((U - U[p]) ** 2).sum(axis=1)
-        d = np.minimum(d, np.sqrt(sq))
-    d[pos] = 0.0
-    return d
-
-
-def local_controllability_steps(system: FiniteSystem, orbit) -> int:
-    """Least ``M'`` of Assumption 'Local controllability' with the discrete distance.
-
-    From every state ``z`` of ``Pi*_X`` a walk of exactly ``M'`` steps back to
-    ``z`` on the orbit's transitions (``kappa < 1`` forces ``x = y = z`` and
-    ``rho(0) = 0`` keeps the walk on the orbit); ``M' = p*`` for a minimal
-    orbit, possibly less for a non-minimal one. Same rule as
-    :func:`finite_empc.dissipativity.local_controllability_steps`, for any
-    orbit object.
-
-    Parameters
-    ----------
-    system : FiniteSystem
-    orbit : Orbit or PlantedOrbit
-
-    Returns
-    -------
-    int
-
-    Examples
-    --------
-    >>> from finite_empc.models import motivating_example
-    >>> from finite_empc.strategies import PlantedOrbit
-    >>> local_controllability_steps(motivating_example(), PlantedOrbit((0, 1), (1, 0), (2, 3), 0, 2, True))
-    2
-    """
-    pos = _orbit_positions(system, orbit)
-    nodes = sorted({int(system.tails[p]) for p in pos})
-    at = {v: k for k, v in enumerate(nodes)}
-    A = np.zeros((len(nodes), len(nodes)), dtype=bool)
-    for p in pos:
-        A[at[int(system.tails[p])], at[int(system.heads[p])]] = True
-    P = A.copy()
-    for M in range(1, len(pos) + 1):
-        if P.diagonal().all():
-            return M
-        P = (P.astype(np.intp) @ A.astype(np.intp)) > 0
-    return len(pos)  # unreachable: one lap always returns
+    return orbit_distance(system, orbit)
 
 
 def _distance(system, orbit, distance):
