@@ -26,6 +26,7 @@ __all__ = [
     "harmonic_oscillator",
     "oscillator_initial_states",
     "oscillator_matrices",
+    "OSCILLATOR_REFINED_ORBIT",
     "economic_growth",
     "GROWTH_STEADY_STATE",
 ]
@@ -88,9 +89,19 @@ def oscillator_initial_states(w0: float = 2 * math.pi / 6, u_max: float = 0.1) -
     return {"x0^1": x1, "x0^2": x2, "x0^3": 2 * x2 - x1}
 
 
+#: The optimal 6-periodic orbit of Example 'Harmonic oscillator' (paper's parameters), one lap of
+#: states: computed by :func:`finite_empc.grid.refine_orbit` (SLSQP) from the optimal orbit of
+#: ``harmonic_oscillator(0.04)``; mean cost -0.20561567868961603 (the paper: -0.2056157). Used by
+#: ``harmonic_oscillator(orbit_points=True)`` to put this orbit on the grid without needing scipy.
+OSCILLATOR_REFINED_ORBIT = np.array([
+    [-1.0, -0.5222173794721058], [-0.012793631693718074, -0.9966882762796542],
+    [0.7263147338246081, -0.47447089680754817], [0.726314734128306, 0.47447089663220776],
+    [-0.012793631390019227, 0.9966882764549947], [-1.0, 0.522217379822787]])
+
+
 def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h: float = 1.0,
-                        x_max: float = 1.0, u_max: float = 0.1, extra=((), ()), tol: float = 1e-9,
-                        atol: float = 1e-9, rtol: float = 1e-9):
+                        x_max: float = 1.0, u_max: float = 0.1, extra=((), ()), orbit_points: bool = False,
+                        tol: float = 1e-9, atol: float = 1e-9, rtol: float = 1e-9):
     """Example 'Harmonic oscillator' on a uniform grid (rule *inner*).
 
     ``x+ = A x + B u`` (see :func:`oscillator_matrices`, ``w0 = 2 pi/6``,
@@ -118,6 +129,12 @@ def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h
         Wanted grid spacing (rounded per axis as above; see ``system.spacing``).
     w0, h, x_max, u_max : float
         The paper's parameters.
+    orbit_points : bool
+        Add the coordinates of :data:`OSCILLATOR_REFINED_ORBIT` to the axes
+        (only for the paper's ``w0``, ``h``, ``x_max``, ``u_max``): the
+        continuous optimal orbit is then a grid cycle, ``p*_grid = 6`` and
+        ``l*_grid = l*`` up to ``tol`` on every spacing. Off by default, so
+        that the default grid shows the plain discretisation error.
     extra : pair of sequences of float
         Extra points for the ``x_1`` and the ``x_2`` axis, e.g. the coordinates
         of a refined orbit (:func:`finite_empc.grid.axis_points` of a
@@ -150,6 +167,12 @@ def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h
     steps = tuple(D / max(1, int(round(D / spacing))) for D in offsets)
     if len(extra) != 2:
         raise ValueError(f"extra: expected a pair (points of axis x_1, points of axis x_2), got {len(extra)} items")
+    if orbit_points:
+        if (w0, h, x_max, u_max) != (2 * math.pi / 6, 1.0, 1.0, 0.1):
+            raise ValueError("orbit_points=True: the stored orbit is for the paper's w0 = 2 pi/6, h = 1, "
+                             "x_max = 1, u_max = 0.1; refine an orbit for other parameters with grid.refine_orbit")
+        extra = tuple(np.concatenate([np.asarray(extra[j], dtype=float), OSCILLATOR_REFINED_ORBIT[:, j]])
+                      for j in range(2))
     axes = [uniform_axis(-x_max, x_max, spacing=st, align=x0["x0^1"][j], include_ends=True,
                          extra=np.clip(np.asarray(extra[j], dtype=float), -x_max, x_max))
             for j, st in enumerate(steps)]

@@ -189,8 +189,9 @@ def _fig_motiv_exmp(run: _Run):
 
 
 #: Grid settings per quality. ``aligned``: add the refined continuous orbit's
-#: coordinates to the grid axes (needs scipy), so that the optimal orbit is a
-#: grid cycle and ``l*_grid = l*`` up to the refinement's accuracy.
+#: coordinates to the grid axes (``harmonic_oscillator(orbit_points=True)``),
+#: so that the optimal orbit is a grid cycle and ``l*_grid = l*`` up to the
+#: refinement's accuracy.
 QUALITY = {
     "quick": dict(spacing=0.048, aligned=False, period_spacing=0.048, max_period=24, growth=(1e-8, 1.15),
                   convergence=(), growth_max_N=1000),
@@ -214,18 +215,9 @@ def _oscillator_grid(run: _Run, spacing: float, aligned: bool):
 
     if not aligned:
         return harmonic_oscillator(spacing), "plain uniform grid"
-    try:
-        from .grid import axis_points, refine_orbit
-        from .orbits import optimal_orbit
-
-        coarse = harmonic_oscillator(0.04)
-        ref = refine_orbit(coarse, optimal_orbit(coarse))
-    except ImportError:
-        run.notes.append("scipy is not installed (`pip install 'finite_empc[refine]'`): the oscillator grid is "
-                         "a plain uniform grid, without the refined orbit's points.")
-        return harmonic_oscillator(spacing), "plain uniform grid (scipy missing, no refined points)"
-    return (harmonic_oscillator(spacing, extra=axis_points(ref)),
-            f"uniform grid plus the coordinates of the orbit refined from a 0.04 grid (refined l* = {ref.mean_cost:.9f})")
+    return (harmonic_oscillator(spacing, orbit_points=True),
+            "uniform grid plus the coordinates of the refined optimal orbit (`models.OSCILLATOR_REFINED_ORBIT`, "
+            "computed by `grid.refine_orbit` from a 0.04 grid, mean cost -0.2056156787)")
 
 
 def _fig_optimal_period_length(run: _Run):

@@ -139,3 +139,21 @@ def test_growth_n1_and_convergence_orders(growth):
     e10, e100 = excess(lin, 10, "linear"), excess(lin, 100, "linear")
     assert 3e-3 < e10 < 6e-3
     assert -2.3 < math.log10(e100 / e10) < -1.7
+
+
+def test_orbit_points_put_the_continuous_orbit_on_a_coarse_grid():
+    """harmonic_oscillator(orbit_points=True): the stored refined orbit is a grid cycle, so even a coarse
+    grid has p*_grid = 6 and l*_grid = the refined l* (within the input tolerance)."""
+    from finite_empc.models import OSCILLATOR_REFINED_ORBIT
+
+    plain = optimal_orbit(harmonic_oscillator(0.048))
+    s = harmonic_oscillator(0.048, orbit_points=True)
+    orbit = optimal_orbit(s)
+    assert orbit.period == 6
+    assert abs(float(orbit.mean_cost) - (-0.20561567868961603)) < 1e-8
+    assert float(plain.mean_cost) > float(orbit.mean_cost) + 0.03  # the plain coarse grid is far above
+    xy = s.coordinates[[s.index(x) for x in orbit.states]]
+    # the two x_1 coordinates near -0.0128 differ by 3e-10 and merge into one grid point
+    assert max(np.abs(xy - p).max(axis=1).min() for p in OSCILLATOR_REFINED_ORBIT) < 1e-9
+    with pytest.raises(ValueError, match="orbit_points"):
+        harmonic_oscillator(0.048, orbit_points=True, u_max=0.2)
