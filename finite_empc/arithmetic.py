@@ -151,18 +151,28 @@ class Arithmetic:
             return best
         return best + (self.atol + self.rtol * np.abs(best))
 
+    def is_le(self, a, b) -> np.ndarray:
+        """Elementwise ``a <= b`` up to the tolerance: ``a <= tie_bound(b)`` (exact: ``a <= b``)."""
+        a = np.asarray(a, dtype=self.dtype)
+        b = np.asarray(b, dtype=self.dtype)
+        with np.errstate(invalid="ignore"):
+            return np.asarray(a <= self.tie_bound(b), dtype=bool)
+
+    def is_close(self, a, b) -> np.ndarray:
+        """Elementwise ``a == b`` (exact) or ``|a - b| <= atol + rtol max(|a|, |b|)`` (float), finite inputs."""
+        a = np.asarray(a, dtype=self.dtype)
+        b = np.asarray(b, dtype=self.dtype)
+        if self.exact:
+            return np.asarray(a == b, dtype=bool)
+        return np.asarray(np.abs(a - b) <= self.atol + self.rtol * np.maximum(np.abs(a), np.abs(b)), dtype=bool)
+
     def is_tied(self, candidate, best):
         """Elementwise: does ``candidate`` tie with (or beat) ``best``?
 
-        Infinite ``best`` (an infeasible comparison) ties with nothing.
+        :meth:`is_le`, except that an infinite ``best`` (an infeasible
+        comparison) ties with nothing.
         """
-        candidate = np.asarray(candidate, dtype=self.dtype)
-        best = np.asarray(best, dtype=self.dtype)
-        finite = _isfinite(best)
-        if self.exact:
-            return np.logical_and(candidate <= best, finite).astype(bool)
-        with np.errstate(invalid="ignore"):
-            return np.logical_and(candidate <= self.tie_bound(best), finite)
+        return np.logical_and(self.is_le(candidate, best), _isfinite(np.asarray(best, dtype=self.dtype)))
 
     def output(self, value):
         """A scalar as returned to users: ``Fraction`` (or ``inf``) / ``float``."""

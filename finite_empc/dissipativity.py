@@ -35,6 +35,7 @@ from .orbits import (
     _check_certificate,
     _compress,
     _considered,
+    _cycle_from,
     _div,
     HOWARD_RTOL,
     _howard,
@@ -93,8 +94,6 @@ def orbit_positions(system: FiniteSystem, orbit) -> np.ndarray:
         pos.append(p)
     return np.asarray(pos, dtype=np.intp)
 
-
-_check_orbit = orbit_positions
 
 
 # =====================================================================
@@ -203,7 +202,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
     if orbit is None:
         orbit = optimal_orbit(system, reachable_from=reachable_from)
     base, alive, rounds = _considered(system, reachable_from)
-    orbit_pos = _check_orbit(system, orbit)
+    orbit_pos = orbit_positions(system, orbit)
     if not base[system.tails[orbit_pos]].all():
         raise ValueError(f"orbit {orbit.pairs!r} is not reachable from {reachable_from!r}")
     arith = system.arithmetic
@@ -237,7 +236,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
         if not (mean < 0 if arith.exact else mean < -(arith.atol + arith.rtol * abs(float(m))
                                                         + HOWARD_RTOL * gw.cost_scale())):
             break
-        cyc = np.asarray(_policy_cycle(gw, policy, v), dtype=np.intp)
+        cyc = np.asarray(_cycle_from(gw.heads, policy, v), dtype=np.intp)
         A = sum((g.costs_at(cyc) - lstar).tolist(), zero)
         B = int(np.count_nonzero(~np.isin(cyc, orbit_loc)))
         if B == 0:  # float round-off only: an orbit lap looked negative
@@ -308,21 +307,6 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _policy_cycle(g, policy: np.ndarray, v: int) -> list:
-    """Local transitions of the policy cycle reached from state ``v``."""
-    seen = {}
-    walk = []
-    while v not in seen:
-        seen[v] = len(walk)
-        e = int(policy[v])
-        walk.append(e)
-        v = int(g.heads[e])
-    return walk[seen[v]:]
-
-
-# =====================================================================
-# distance to the orbit
-# =====================================================================
 def orbit_distance(system: FiniteSystem, orbit: Orbit, *, inputs: str = "auto") -> np.ndarray:
     """``||(x, u)||_Pi`` per transition (CSR order), Definition 'Optimal periodic orbit'.
 
@@ -353,7 +337,7 @@ def orbit_distance(system: FiniteSystem, orbit: Orbit, *, inputs: str = "auto") 
     >>> orbit_distance(s, optimal_orbit(s)).tolist()
     [1.0, 1.0, 0.0, 0.0]
     """
-    pos = _check_orbit(system, orbit)
+    pos = orbit_positions(system, orbit)
     if inputs not in ("auto", "ignore", "discrete"):
         raise ValueError(f"inputs={inputs!r}: expected 'auto', 'ignore' or 'discrete'")
     if system.coordinates is None:
@@ -466,7 +450,7 @@ def reachability(system: FiniteSystem, orbit: Orbit | None = None) -> Reachabili
     """
     if orbit is None:
         orbit = optimal_orbit(system)
-    pos = _check_orbit(system, orbit)
+    pos = orbit_positions(system, orbit)
     n = system.n_states
     dist = np.full(n, -1, dtype=np.int64)
     frontier = np.unique(system.tails[pos])
@@ -503,7 +487,7 @@ def local_controllability_steps(system: FiniteSystem, orbit: Orbit) -> int:
     >>> local_controllability_steps(motivating_example(), optimal_orbit(motivating_example()))
     2
     """
-    pos = _check_orbit(system, orbit)
+    pos = orbit_positions(system, orbit)
     tails = system.tails[pos]
     nodes, t = np.unique(tails, return_inverse=True)
     q = len(nodes)

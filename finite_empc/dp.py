@@ -28,6 +28,7 @@ one must be picked, the first-listed transition is (see
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from fractions import Fraction
 
@@ -63,9 +64,15 @@ def _segment_min(ptr: np.ndarray, cand: np.ndarray, out: np.ndarray) -> np.ndarr
     return out
 
 
-def row_min(system: FiniteSystem, cand: np.ndarray) -> np.ndarray:
-    """Least value per state of a per-transition array (``inf`` for dead ends)."""
-    return _segment_min(system.indptr, cand, system.arithmetic.full_inf(system.n_states))
+def row_min(system: FiniteSystem, cand: np.ndarray, fill=math.inf) -> np.ndarray:
+    """Least value per state of a per-transition array (axis 0); ``fill`` (default ``inf``) for dead ends.
+
+    ``cand`` may have further axes (one minimum per state and column) and any
+    dtype (float64, object, integer).
+    """
+    out = np.empty((system.n_states,) + cand.shape[1:], dtype=cand.dtype)
+    out[...] = fill
+    return _segment_min(system.indptr, cand, out)
 
 
 def candidates(system: FiniteSystem, a, c, prev: np.ndarray) -> np.ndarray:

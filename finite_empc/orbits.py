@@ -878,6 +878,18 @@ def _check_certificate(g: _Graph, lstar, lam, what: str) -> np.ndarray:
     return crit
 
 
+def _cycle_from(heads: np.ndarray, edge_of: np.ndarray, v: int) -> list:
+    """Edges of the cycle reached from state ``v`` when every state ``u`` leaves by edge ``edge_of[u]``."""
+    seen = {}
+    walk = []
+    while v not in seen:
+        seen[v] = len(walk)
+        e = int(edge_of[v])
+        walk.append(e)
+        v = int(heads[e])
+    return walk[seen[v]:]
+
+
 def _core_cycle(g: _Graph, mask: np.ndarray):
     """The tie rule: core of the subgraph ``mask``, the canonical cycle in it, uniqueness."""
     n = g.n
@@ -889,15 +901,7 @@ def _core_cycle(g: _Graph, mask: np.ndarray):
     if not alive.any():
         return None, False
     first = _first_per_row(inside, g.indptr)
-    v = int(np.flatnonzero(alive)[0])
-    seen = {}
-    walk = []
-    while v not in seen:
-        seen[v] = len(walk)
-        e = int(first[v])
-        walk.append(e)
-        v = int(g.heads[e])
-    cyc = walk[seen[v]:]
+    cyc = _cycle_from(g.heads, first, int(np.flatnonzero(alive)[0]))
     # rotate to the lowest-index state
     k = int(np.argmin([g.tails[e] for e in cyc]))
     cyc = cyc[k:] + cyc[:k]

@@ -57,7 +57,7 @@ import numpy as np
 from .arithmetic import isfinite
 from .discount import linear
 from .dissipativity import local_controllability_steps, orbit_distance, orbit_positions
-from .dp import Solution, cost, solve, trajectory
+from .dp import Solution, cost, row_min, solve, trajectory
 from .system import FiniteSystem
 
 __all__ = [
@@ -417,10 +417,6 @@ def _horizons(solution, horizons, lo=1, hi=None):
     return out
 
 
-def _orbit_positions(system: FiniteSystem, orbit) -> tuple:
-    return tuple(int(p) for p in orbit_positions(system, orbit))
-
-
 def orbit_pair_distance(system: FiniteSystem, orbit) -> np.ndarray:
     """``||(x, u)||_Pi`` per CSR position (Definition 'Optimal periodic orbit').
 
@@ -545,7 +541,7 @@ def steps_to_orbit(system: FiniteSystem, orbit) -> np.ndarray:
     >>> steps_to_orbit(motivating_example(), PlantedOrbit((0, 1), (1, 0), (2, 3), 0, 2, True)).tolist()
     [1, 0, 0]
     """
-    pos = _orbit_positions(system, orbit)
+    pos = orbit_positions(system, orbit)
     steps = np.full(system.n_states, -1, dtype=np.intp)
     targets = np.unique(system.tails[list(pos)])
     steps[targets] = 0
@@ -559,17 +555,6 @@ def steps_to_orbit(system: FiniteSystem, orbit) -> np.ndarray:
             return steps
         steps[new] = k
         reached[new] = True
-
-
-def _rowmin(system, cand, fill):
-    """Least entry per state (axis 0 = CSR positions); ``fill`` for dead ends."""
-    nonempty = np.flatnonzero(np.diff(system.indptr) > 0)
-    shape = (system.n_states,) + cand.shape[1:]
-    out = np.empty(shape, dtype=cand.dtype)
-    out[...] = fill
-    if len(nonempty):
-        out[nonempty] = np.minimum.reduceat(cand, system.indptr[nonempty], axis=0)
-    return out
 
 
 def _first_paths(solution, n):
@@ -598,7 +583,7 @@ def _min_near_dp(solution, n, near):
         mask = solution.optimal_mask(n, k)
         cand = near.astype(np.intp) + best[system.heads]
         cand[~mask] = big
-        best = np.minimum(_rowmin(system, cand, big), big)
+        best = np.minimum(row_min(system, cand, big), big)
         tables.append(best)
         masks.append(mask)
     return tables[::-1], masks[::-1]
@@ -772,7 +757,7 @@ def weak_turnpike_bound(solution: Solution, orbit, storage, eps, *, horizons=Non
         inside = cs_out == 0
         if usable:
             lhs = (cs_out * cs_out).astype(object if arith.exact else float) * m
-            ok = inside | _le_arr(arith, lhs, 2 * n * cs_C)
+            ok = inside | arith.is_le(lhs, 2 * n * cs_C)
             Cf = np.asarray(cs_C, dtype=float)
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratio = np.where(inside, 0.0, np.where(Cf > 0, cs_out / np.sqrt(2 * n * np.maximum(Cf, 0) / float(m)),
@@ -813,7 +798,7 @@ def _pareto_dp(solution, n, near, rot, w):
         shifted = np.hstack([inf_col, nxt[:, :-1]])
         cand = np.where(near[:, None], shifted, nxt) + (w[k] * rot)[:, None]
         cand[~mask] = math.inf
-        T = _rowmin(system, cand, math.inf)
+        T = row_min(system, cand, math.inf)
     return T
 
 
@@ -893,26 +878,6 @@ def strong_turnpike_constant(solution: Solution, orbit, eps, *, horizons=None, s
 
 
 # ============================================================ identities
-def _close(arith, a, b):
-    if arith.exact:
-        return a == b
-    return abs(a - b) <= arith.atol + arith.rtol * max(abs(a), abs(b))
-
-
-def _close_arr(arith, a, b) -> np.ndarray:
-    """Elementwise ``a == b`` (exact) or within the tie tolerance (float); finite inputs."""
-    if arith.exact:
-        return np.asarray(a == b, dtype=bool)
-    return np.asarray(np.abs(a - b) <= arith.atol + arith.rtol * np.maximum(np.abs(a), np.abs(b)), dtype=bool)
-
-
-def _le_arr(arith, a, b) -> np.ndarray:
-    """Elementwise ``a <= b`` (float mode: up to the tie tolerance); finite inputs."""
-    if arith.exact:
-        return np.asarray(a <= b, dtype=bool)
-    return np.asarray(a <= b + arith.atol + arith.rtol * np.abs(b), dtype=bool)
-
-
 def _argmax(values) -> int:
     """Index of the first largest entry (object arrays of Fraction/inf too)."""
     best = 0
@@ -961,7 +926,7 @@ def rotated_cost_functional(system: FiniteSystem, x, inputs, mean_cost, storage)
     tail = sum((lam[system.index(s)] for s in states[1:]), arith.zeros(1)[0])
     rhs = J - half * l_star + lam[system.index(x)] - tail / N
     lhs, rhs = arith.output(lhs), arith.output(rhs)
-    return IdentityReport(statement="Lemma 'Rotated cost functional', eq. (rcf)", holds=bool(_close(arith, lhs, rhs)),
+    return IdentityReport(statement="Lemma 'Rotated cost functional', eq. (rcf)", holds=bool(arith.is_close(lhs, rhs)),
                           lhs=lhs, rhs=rhs, difference=lhs - rhs, state=x, horizon=N, checked=1)
 
 
@@ -1022,9 +987,9 @@ def dynamic_programming_principle(solution: Solution, *, horizons=None, moves: s
         diff[...] = math.inf
         diff[both] = Vrep[both] - cand[both]
         close = np.zeros(system.n_transitions, dtype=bool)
-        close[both] = _close_arr(arith, Vrep[both], cand[both])
+        close[both] = arith.is_close(Vrep[both], cand[both])
         le = np.zeros(system.n_transitions, dtype=bool)
-        le[both] = _le_arr(arith, Vrep[both], cand[both])
+        le[both] = arith.is_le(Vrep[both], cand[both])
         # an optimal move attains V_N; any other finite move must not beat it (V_N = inf: no finite move at all)
         ok = np.where(opt, both & close, ~isfinite(cand) | (both & (le | close)))
         holds &= bool(ok.all())
@@ -1109,7 +1074,7 @@ def uniform_bound(solution: Solution, orbit, storage, *, horizons=None, mean_cos
         half = Fraction(N + 1, 2) if arith.exact else (N + 1) / 2
         lhs = solution.values(N)[reach] - half * l_star + lam[reach] + bl
         slack = lhs - Cvec
-        holds &= bool(_le_arr(arith, lhs, Cvec).all())
+        holds &= bool(arith.is_le(lhs, Cvec).all())
         checked += len(reach)
         k = _argmax(slack)
         if worst is None or slack[k] > worst[0]:
@@ -1217,7 +1182,7 @@ def recursive_feasibility(solution: Solution, orbit, storage, *, C=None, initial
     for N in range(1, Nmax + 1):
         half = Fraction(N + 1, 2) if arith.exact else (N + 1) / 2
         g.append(solution.values(N) - half * l_star + lam + bl)
-    below = np.array([isfinite(row) & _le_arr(arith, np.where(isfinite(row), row, C), C) for row in g],
+    below = np.array([isfinite(row) & arith.is_le(np.where(isfinite(row), row, C), C) for row in g],
                      dtype=bool)  # (Nmax, S)
     # members(N0): below for every N in N0..Nmax (suffix "and")
     suffix = np.logical_and.accumulate(below[::-1], axis=0)[::-1]
