@@ -27,7 +27,7 @@ import numpy as np
 
 from finite_empc.closed_loop import closed_loop, horizon_sweep
 from finite_empc.dp import bellman_step, solve
-from finite_empc.grid import axis_points, refine_orbit
+from finite_empc.refine import axis_points, refine_orbit
 from finite_empc.models import GROWTH_STEADY_STATE, economic_growth, harmonic_oscillator, oscillator_initial_states
 from finite_empc.orbits import optimal_orbit
 from finite_empc.paper import paper_series
@@ -63,14 +63,14 @@ def oscillator_study(spacing, *, aligned=False, table=False, report_stay=True):
     print(f"\n=== harmonic oscillator, spacing {spacing}{' + refined-orbit axis points' if aligned else ''} ===")
     t_all = time.perf_counter()
     t = time.perf_counter()
-    s = harmonic_oscillator(spacing)
+    s = harmonic_oscillator(spacing, orbit_points=False)
     extra_t = 0.0
     if aligned:
         tc = time.perf_counter()
-        coarse = harmonic_oscillator(0.04)
+        coarse = harmonic_oscillator(0.04, orbit_points=False)
         ref0 = refine_orbit(coarse, optimal_orbit(coarse))
         extra_t = time.perf_counter() - tc
-        s = harmonic_oscillator(spacing, extra=axis_points(ref0))
+        s = harmonic_oscillator(spacing, orbit_points=False, extra=axis_points(ref0))
     build = time.perf_counter() - t
     print(f"spacing {tuple(round(h, 5) for h in s.spacing)}, grid {s.grid.shape}, states {s.n_states}, "
           f"transitions {s.n_transitions} ({s.n_transitions / s.n_states:.0f}/state), build {build:.2f} s"

@@ -18,7 +18,7 @@ Prints, for random float systems with ``n`` states and out-degree 10:
   on the same grid (the baseline), and on ``economic_growth()`` (tie tolerance
   0); ``orbit_costs`` with ``P = 100`` on ``harmonic_oscillator(spacing=0.048)``.
 * ``--big``: in a fresh subprocess, ``optimal_orbit`` on
-  ``harmonic_oscillator(spacing=0.0052)`` (137,844 states, 1.66e8
+  ``harmonic_oscillator(spacing=0.0052, orbit_points=False)`` (137,844 states, 1.66e8
   transitions): time and peak RSS (``ru_maxrss``) next to the peak RSS of
   building the system (the baseline; needs about 6 GB and a few minutes).
 
@@ -116,7 +116,7 @@ from finite_empc.models import harmonic_oscillator
 from finite_empc.orbits import optimal_orbit
 def peak():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
-t = time.perf_counter(); s = harmonic_oscillator(spacing=0.0052); tb = time.perf_counter() - t; pb = peak()
+t = time.perf_counter(); s = harmonic_oscillator(spacing=0.0052, orbit_points=False); tb = time.perf_counter() - t; pb = peak()
 t = time.perf_counter(); o = optimal_orbit(s); to = time.perf_counter() - t
 print(f"{s.n_states} states, {s.n_transitions} transitions: build {tb:.1f} s, peak RSS after build {pb:.2f} GB;"
       f" optimal_orbit {to:.1f} s ({o.iterations} iterations, l* = {o.mean_cost:.9f}, p* = {o.period}),"
@@ -129,7 +129,7 @@ def models(repeat: int):
     from finite_empc.models import economic_growth, harmonic_oscillator
 
     print("\n== gridded models ==")
-    s = harmonic_oscillator(spacing=0.01)
+    s = harmonic_oscillator(spacing=0.01, orbit_points=False)
     t, orb = best_of(lambda: optimal_orbit(s), repeat)
     td, _ = best_of(lambda: solve(s, 50), 1)
     print(f"harmonic_oscillator(spacing=0.01) ({s.n_states} states, {s.n_transitions} transitions): optimal_orbit"
@@ -141,7 +141,7 @@ def models(repeat: int):
     print(f"economic_growth() ({s.n_states} states, tie tolerance 0): optimal_orbit {t:.3f} s"
           f" ({orb.iterations} iterations); l* - least self-loop cost = {orb.mean_cost - loops.min():.2e}",
           flush=True)
-    s = harmonic_oscillator(spacing=0.048)
+    s = harmonic_oscillator(spacing=0.048, orbit_points=False)
     t, oc = best_of(lambda: orbit_costs(s, 100), 1)
     print(f"orbit_costs(harmonic_oscillator(spacing=0.048), P=100) ({s.n_states} states, {s.n_transitions}"
           f" transitions): {t:.2f} s; best period {oc.best_period}", flush=True)

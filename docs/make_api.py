@@ -11,7 +11,7 @@ import inspect
 from pathlib import Path
 
 MODULES = ["system", "arithmetic", "discount", "dp", "orbits", "dissipativity", "closed_loop", "theory",
-           "strategies", "grid", "models", "io", "plot", "paper", "cli"]
+           "strategies", "grid", "refine", "models", "io", "plot", "paper", "cli"]
 
 
 def _doc(obj) -> str:

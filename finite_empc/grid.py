@@ -5,7 +5,8 @@ The paper solves its examples (Example 'Harmonic oscillator', Example
 with a state box, an input box and a stage cost is restricted to a finite
 grid of states and solved *exactly on the grid* by the rest of the package:
 the answer is global on the grid (no local optima) but carries a
-discretisation error, which :func:`refine_orbit` measures.
+discretisation error, which :mod:`finite_empc.refine` measures (local
+continuous solves started from the grid's answers).
 
 Grids
 -----
@@ -63,7 +64,7 @@ The :class:`FiniteSystem` stores one cost per transition. Pass
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -78,9 +79,6 @@ __all__ = [
     "inner_linear_system",
     "input_grid_system",
     "prune_dead_ends",
-    "Refinement",
-    "refine_orbit",
-    "axis_points",
 ]
 
 #: Default number of candidate transitions handled per chunk while building.
@@ -319,7 +317,7 @@ class GriddedSystem(FiniteSystem):
     model : dict
         The continuous problem: ``f``, ``cost`` (callable ``(x, u)``),
         ``state_lo/hi``, ``input_lo/hi``, ``admissible``, and for the inner rule
-        ``A``, ``B``; used by :func:`refine_orbit`.
+        ``A``, ``B``; used by :mod:`finite_empc.refine`.
     """
 
     def _attach(self, grid, grid_index, rule, state_costs, model, input_points=None):
@@ -736,149 +734,3 @@ def input_grid_system(grid: Grid, f, input_points, *, cost=None, state_cost=None
                  state_lo=slo, state_hi=shi, cost=cost if cost is not None else (lambda x, u: state_cost(x)))
     return _finish(GriddedSystem, grid, _pop_concat(src_parts), _pop_concat(tgt_parts), cost, state_cost,
                    _pop_concat(inp_parts), "input grid", model, atol, rtol, input_points=U)
-
-
-# ------------------------------------------------------------------ refinement
-@dataclass(frozen=True)
-class Refinement:
-    """A locally refined periodic orbit of the continuous system; see :func:`refine_orbit`.
-
-    Attributes
-    ----------
-    states, inputs : ndarray, shape (p, d), (p, d_u)
-        One period of the refined orbit (``x_{k+1} = f(x_k, u_k)``, cyclic).
-    mean_cost : float
-        Its mean stage cost: the continuous ``l*`` if the grid found the right basin.
-    grid_mean_cost : float
-        The starting grid orbit's mean cost ``l*_grid``.
-    gap : float
-        ``grid_mean_cost - mean_cost`` (>= 0 up to solver accuracy under the inner rule).
-    period : int
-    success : bool
-        The solver's success flag.
-    message : str
-    max_violation : float
-        Largest violation of the dynamics, box and ``admissible`` constraints.
-    minimal_period : int
-        Least ``q`` dividing ``period`` with ``states`` ``q``-periodic (to
-        ``1e-6``): a grid orbit of two laps refines to one orbit of half the length.
-    """
-
-    states: np.ndarray = field(repr=False)
-    inputs: np.ndarray = field(repr=False)
-    mean_cost: float
-    grid_mean_cost: float
-    gap: float
-    period: int
-    success: bool
-    message: str
-    max_violation: float
-    minimal_period: int
-
-
-def _cycle_from(system, orbit):
-    if orbit is None:
-        from .orbits import optimal_orbit  # lazy: grid sits above orbits in the import graph
-
-        orbit = optimal_orbit(system)
-    states = list(getattr(orbit, "states", orbit))
-    if len(states) >= 2 and states[0] == states[-1] and getattr(orbit, "period", len(states)) == len(states) - 1:
-        states = states[:-1]
-    idx = np.array([system.index(s) for s in states], dtype=np.intp)
-    if len(idx) == 0:
-        raise ValueError("orbit: expected at least one state")
-    inputs = getattr(orbit, "inputs", None)
-    x = system.coordinates[idx]
-    if system.rule == "inner":
-        y = system.coordinates[np.roll(idx, -1)]
-        u = _required_input(system.model["A"], system.model["Binv"], x, y)
-        grid_cost = float(np.mean(system.model["cost"](x, u)))
-    else:
-        if inputs is None:
-            raise ValueError("orbit: an input-grid system needs the orbit's inputs (an Orbit with .inputs)")
-        u = system.input_points[np.asarray(list(inputs)[:len(idx)], dtype=np.intp)]
-        grid_cost = float(np.mean(system.model["cost"](x, u)))
-    return x, u, grid_cost
-
-
-def refine_orbit(system: GriddedSystem, orbit=None, *, ftol: float = 1e-15, maxiter: int = 500) -> Refinement:
-    """Refine a grid orbit into a periodic orbit of the continuous system (local, SLSQP).
-
-    Unknowns are the ``p`` states and ``p`` inputs of one period; the problem
-    is ``min (1/p) sum_k l(x_k, u_k)`` subject to ``x_{(k+1) mod p} = f(x_k, u_k)``,
-    the state and input boxes and ``admissible(x_k, u_k)`` (used as a
-    constraint only through the final violation check). Started at the grid's
-    optimal orbit, the grid has found the global basin and the local solve adds
-    the digits. Needs scipy (``pip install finite_empc[refine]``).
-
-    Parameters
-    ----------
-    system : GriddedSystem
-    orbit : Orbit or sequence of state labels, optional
-        One period (an ``Orbit`` from :func:`finite_empc.orbits.optimal_orbit`,
-        or labels ``x_0..x_{p-1}``). Default: the optimal grid orbit.
-    ftol, maxiter : float, int
-        SLSQP settings.
-
-    Returns
-    -------
-    Refinement
-
-    Raises
-    ------
-    ImportError
-        If scipy is missing.
-    ValueError
-        An unknown state or an empty orbit.
-    """
-    try:
-        from scipy.optimize import minimize
-    except ImportError:  # pragma: no cover - scipy is installed in CI
-        raise ImportError("refine_orbit needs scipy: pip install finite_empc[refine]") from None
-    if not isinstance(system, GriddedSystem):
-        raise TypeError(f"system: expected a GriddedSystem, got {type(system).__name__}")
-    x0, u0, grid_cost = _cycle_from(system, orbit)
-    p, d = x0.shape
-    du = u0.shape[1]
-    m = system.model
-    f, cost = m["f"], m["cost"]
-
-    def split(z):
-        return z[:p * d].reshape(p, d), z[p * d:].reshape(p, du)
-
-    def objective(z):
-        x, u = split(z)
-        return float(np.mean(cost(x, u)))
-
-    def dynamics(z):
-        x, u = split(z)
-        return (np.roll(x, -1, axis=0) - f(x, u)).ravel()
-
-    bounds = [(lo, hi) for _ in range(p) for lo, hi in zip(m["state_lo"], m["state_hi"])]
-    bounds += [(lo, hi) for _ in range(p) for lo, hi in zip(m["input_lo"], m["input_hi"])]
-    z0 = np.concatenate([x0.ravel(), np.clip(u0, m["input_lo"], m["input_hi"]).ravel()])
-    res = minimize(objective, z0, method="SLSQP", bounds=bounds,
-                   constraints=[{"type": "eq", "fun": dynamics}], options=dict(ftol=ftol, maxiter=maxiter))
-    x, u = split(res.x)
-    viol = float(np.max(np.abs(dynamics(res.x)))) if p * d else 0.0
-    lo = np.concatenate([np.tile(m["state_lo"], p), np.tile(m["input_lo"], p)])
-    hi = np.concatenate([np.tile(m["state_hi"], p), np.tile(m["input_hi"], p)])
-    viol = max(viol, float(np.max(np.maximum(lo - res.x, 0))), float(np.max(np.maximum(res.x - hi, 0))))
-    if m.get("admissible") is not None and not np.all(m["admissible"](x, u)):
-        viol = max(viol, np.inf)
-    mean = objective(res.x)
-    q = next(q for q in range(1, p + 1) if p % q == 0 and np.allclose(np.roll(x, -q, axis=0), x, rtol=0, atol=1e-6))
-    return Refinement(states=x, inputs=u, mean_cost=mean, grid_mean_cost=grid_cost, gap=grid_cost - mean,
-                      period=p, success=bool(res.success), message=str(res.message), max_violation=viol,
-                      minimal_period=q)
-
-
-def axis_points(refinement: Refinement) -> tuple:
-    """Per axis, the sorted distinct coordinates of a refined orbit's states.
-
-    Pass them as extra axis points (e.g. ``harmonic_oscillator(extra=...)``)
-    to put that continuous orbit on the grid: its transitions then pass the
-    inner rule up to the tolerance, and ``l*_grid`` equals its mean cost.
-    """
-    x = np.asarray(refinement.states, dtype=float)
-    return tuple(np.unique(x[:, j]) for j in range(x.shape[1]))

@@ -90,8 +90,8 @@ def oscillator_initial_states(w0: float = 2 * math.pi / 6, u_max: float = 0.1) -
 
 
 #: The optimal 6-periodic orbit of Example 'Harmonic oscillator' (paper's parameters), one lap of
-#: states: computed by :func:`finite_empc.grid.refine_orbit` (SLSQP) from the optimal orbit of
-#: ``harmonic_oscillator(0.04)``; mean cost -0.20561567868961603 (the paper: -0.2056157). Used by
+#: states: computed by :func:`finite_empc.refine.refine_orbit` (SLSQP) from the optimal orbit of
+#: ``harmonic_oscillator(0.04, orbit_points=False)``; mean cost -0.20561567868961603 (the paper: -0.2056157). Used by
 #: ``harmonic_oscillator(orbit_points=True)`` to put this orbit on the grid without needing scipy.
 OSCILLATOR_REFINED_ORBIT = np.array([
     [-1.0, -0.5222173794721058], [-0.012793631693718074, -0.9966882762796542],
@@ -100,7 +100,7 @@ OSCILLATOR_REFINED_ORBIT = np.array([
 
 
 def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h: float = 1.0,
-                        x_max: float = 1.0, u_max: float = 0.1, extra=((), ()), orbit_points: bool = False,
+                        x_max: float = 1.0, u_max: float = 0.1, extra=((), ()), orbit_points: bool = True,
                         tol: float = 1e-9, atol: float = 1e-9, rtol: float = 1e-9):
     """Example 'Harmonic oscillator' on a uniform grid (rule *inner*).
 
@@ -111,13 +111,21 @@ def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h
 
     The grid is uniform per axis, aligned so that the three initial states of
     :func:`oscillator_initial_states` lie exactly on it, plus the box edges
-    ``+-x_max`` on each axis (the optimal orbit touches ``x_1 = -1``). The
+    ``+-x_max`` on each axis (the optimal orbit touches ``x_1 = -1``) and, by
+    default (``orbit_points=True``), the coordinates of the refined continuous
+    optimal orbit :data:`OSCILLATOR_REFINED_ORBIT`, so that the paper's
+    6-periodic orbit is a grid cycle. The
     offsets of ``x0^2`` from ``x0^1`` are ``D_1 = 0.1 + u_max/w0`` along ``x_1``
     and ``D_2 = u_max/w0`` along ``x_2``; axis ``j`` uses the spacing
     ``D_j/k_j`` with ``k_j = round(D_j/spacing)`` (``x0^3 = 2 x0^2 - x0^1`` is
     then on the grid too). The default ``spacing=0.01`` gives spacings
-    ``(0.00977, 0.00955)``, a ``207 x 211`` grid, 40,566 states after
-    pruning and 1.43e7 transitions (built in about 3 s, 0.7 GB peak). The inner rule makes
+    ``(0.00977, 0.00955)``, a ``211 x 215`` grid, 42,487 states after pruning
+    and 1.57e7 transitions (built in about 3 s, 0.8 GB peak; ``p*_grid = 6``,
+    ``l*_grid = l*`` up to ``tol``). With ``orbit_points=False`` (the plain
+    grid: ``207 x 211``, 40,566 states, 1.43e7 transitions) the optimal grid
+    cycle has period 12 and ``l*_grid`` is 4.7 % above ``l*``: the plain
+    grid's discretisation error, which the paper reproduction reports for four
+    spacings. The inner rule makes
     every transition a feasible move (input bounds relaxed by ``tol = 1e-9``),
     so the grid's ``l*`` is an upper bound on the paper's ``l* = -0.2056157``
     and every grid closed loop is a feasible closed loop of the continuous
@@ -131,14 +139,16 @@ def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h
         The paper's parameters.
     orbit_points : bool
         Add the coordinates of :data:`OSCILLATOR_REFINED_ORBIT` to the axes
-        (only for the paper's ``w0``, ``h``, ``x_max``, ``u_max``): the
-        continuous optimal orbit is then a grid cycle, ``p*_grid = 6`` and
-        ``l*_grid = l*`` up to ``tol`` on every spacing. Off by default, so
-        that the default grid shows the plain discretisation error.
+        (default True; only for the paper's ``w0``, ``h``, ``x_max``,
+        ``u_max``, so pass False for other parameters): the continuous optimal
+        orbit is then a grid cycle, ``p*_grid = 6`` and ``l*_grid = l*`` up to
+        ``tol`` on every spacing. The grid still restricts transients (the
+        paths towards the orbit) to grid points; :func:`finite_empc.refine.refine_closed_loop`
+        removes that error locally. False gives the plain uniform grid.
     extra : pair of sequences of float
         Extra points for the ``x_1`` and the ``x_2`` axis, e.g. the coordinates
-        of a refined orbit (:func:`finite_empc.grid.axis_points` of a
-        :func:`~finite_empc.grid.refine_orbit` result): then that continuous
+        of a refined orbit (:func:`finite_empc.refine.axis_points` of a
+        :func:`~finite_empc.refine.refine_orbit` result): then that continuous
         orbit is a grid cycle and ``l*_grid`` is ``l*`` up to ``tol``.
     tol : float
         Tolerance on the input bounds.
@@ -170,7 +180,7 @@ def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h
     if orbit_points:
         if (w0, h, x_max, u_max) != (2 * math.pi / 6, 1.0, 1.0, 0.1):
             raise ValueError("orbit_points=True: the stored orbit is for the paper's w0 = 2 pi/6, h = 1, "
-                             "x_max = 1, u_max = 0.1; refine an orbit for other parameters with grid.refine_orbit")
+                             "x_max = 1, u_max = 0.1; pass orbit_points=False, or refine an orbit for other parameters with refine.refine_orbit")
         extra = tuple(np.concatenate([np.asarray(extra[j], dtype=float), OSCILLATOR_REFINED_ORBIT[:, j]])
                       for j in range(2))
     axes = [uniform_axis(-x_max, x_max, spacing=st, align=x0["x0^1"][j], include_ends=True,

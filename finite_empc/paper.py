@@ -214,10 +214,10 @@ def _oscillator_grid(run: _Run, spacing: float, aligned: bool):
     from .models import harmonic_oscillator
 
     if not aligned:
-        return harmonic_oscillator(spacing), "plain uniform grid"
+        return harmonic_oscillator(spacing, orbit_points=False), "plain uniform grid"
     return (harmonic_oscillator(spacing, orbit_points=True),
             "uniform grid plus the coordinates of the refined optimal orbit (`models.OSCILLATOR_REFINED_ORBIT`, "
-            "computed by `grid.refine_orbit` from a 0.04 grid, mean cost -0.2056156787)")
+            "computed by `refine.refine_orbit` from a 0.04 grid, mean cost -0.2056156787)")
 
 
 def _fig_optimal_period_length(run: _Run):
@@ -226,7 +226,7 @@ def _fig_optimal_period_length(run: _Run):
 
     q = QUALITY[run.quality]
     t = time.perf_counter()
-    s = harmonic_oscillator(q["period_spacing"])
+    s = harmonic_oscillator(q["period_spacing"], orbit_points=False)
     P = q["max_period"]
     run.say(f"Fig. optimal_period_length: l^p for p = 1..{P} on a {s.n_states}-state grid (spacing {q['period_spacing']})")
     oc = orbit_costs(s, P)
@@ -263,7 +263,7 @@ def _fig_optimal_period_length(run: _Run):
 def _oscillator_figures(run: _Run):
     from .closed_loop import closed_loop, horizon_sweep
     from .dp import solve
-    from .grid import refine_orbit
+    from .refine import refine_orbit
     from .models import oscillator_initial_states
     from .orbits import optimal_orbit
 
@@ -443,7 +443,7 @@ def _grid_convergence(run: _Run):
     for h in spacings:
         t = time.perf_counter()
         run.say(f"grid convergence: plain grid spacing {h}")
-        s = harmonic_oscillator(h)
+        s = harmonic_oscillator(h, orbit_points=False)
         x1 = s.locate(oscillator_initial_states()["x0^1"])
         orbit = optimal_orbit(s, reachable_from=x1)
         lin = solve(s, 50, "linear")

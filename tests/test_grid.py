@@ -1,4 +1,4 @@
-"""Tests of finite_empc.grid: axes, grids, the two transition rules, pruning, locate, refinement."""
+"""Tests of finite_empc.grid: axes, grids, the two transition rules, pruning, locate (refinement: test_refine.py)."""
 
 import itertools
 import math
@@ -15,10 +15,10 @@ from finite_empc.grid import (
     inner_linear_system,
     input_grid_system,
     prune_dead_ends,
-    refine_orbit,
     uniform_axis,
 )
 from finite_empc.models import harmonic_oscillator, oscillator_initial_states
+from finite_empc.refine import refine_orbit
 
 
 # ------------------------------------------------------------------ independent brute force
@@ -212,7 +212,7 @@ def test_inner_rule_bad_input():
 
 
 def test_tiny_oscillator_grid_is_an_upper_bound():
-    s = harmonic_oscillator(spacing=0.1)
+    s = harmonic_oscillator(spacing=0.1, orbit_points=False)
     u = s.input_values()
     assert np.abs(u).max() <= 0.1 + 1e-9  # every transition is a feasible move
     assert np.abs(s.coordinates).max() <= 1.0
@@ -222,14 +222,14 @@ def test_tiny_oscillator_grid_is_an_upper_bound():
 
 
 def test_int32_arrays_are_not_copied():
-    s = harmonic_oscillator(spacing=0.1)
+    s = harmonic_oscillator(spacing=0.1, orbit_points=False)
     assert s.tails.dtype == np.int32 and s.heads.dtype == np.int32
     assert s.inputs is s.heads  # input label = next state, shared
 
 
 # ------------------------------------------------------------------ locate
 def test_locate_initial_states_exactly_on_grid():
-    s = harmonic_oscillator(spacing=0.05)
+    s = harmonic_oscillator(spacing=0.05, orbit_points=False)
     for name, x in oscillator_initial_states().items():
         i = s.locate(x)
         assert np.allclose(s.coordinates[i], x, atol=1e-12), name
@@ -271,33 +271,13 @@ def test_input_grid_matches_brute_force_and_permutation_of_inputs():
     assert as_set(s, U) == as_set(t, [U[p] for p in perm])
 
 
-# ------------------------------------------------------------------ refinement
-def test_refine_steady_state_of_a_shift_system():
-    # x+ = u, l = (x - 0.37)^2 + (u - 0.37)^2: the continuous optimum is the steady state 0.37, l* = 0
-    s = shift_system(list(np.linspace(0, 1, 6)), cost=lambda x, u: (x[:, 0] - 0.37) ** 2 + (u[:, 0] - 0.37) ** 2)
-    i = s.locate([0.4])
-    ref = refine_orbit(s, [i])
-    assert ref.success
-    assert ref.mean_cost == pytest.approx(0.0, abs=1e-10)
-    assert ref.states[0, 0] == pytest.approx(0.37, abs=1e-5)
-    assert ref.grid_mean_cost == pytest.approx(2 * 0.03**2)
-    assert ref.gap >= 0
-
-
-def test_refine_rejects_non_gridded_system():
-    from finite_empc.models import motivating_example
-
-    with pytest.raises(TypeError, match="GriddedSystem"):
-        refine_orbit(motivating_example(), [0])
-
-
 @pytest.mark.parametrize("build", ["inner", "input grid"])
 def test_direct_constructor_path_gives_the_same_system(monkeypatch, build):
     import finite_empc.grid as grid_module
 
     def make():
         if build == "inner":
-            return harmonic_oscillator(spacing=0.1)
+            return harmonic_oscillator(spacing=0.1, orbit_points=False)
         g = Grid.from_axes(np.linspace(0, 1, 7))
         return input_grid_system(g, lambda x, u: 0.9 * x + u, [-0.2, 0.0, 0.1, 0.25], cost=lambda x, u: x[:, 0] * u[:, 0])
 

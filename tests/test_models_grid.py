@@ -7,7 +7,7 @@ import pytest
 
 from finite_empc.closed_loop import closed_loop, horizon_sweep
 from finite_empc.dp import solve
-from finite_empc.grid import axis_points, refine_orbit
+from finite_empc.refine import axis_points, refine_orbit
 from finite_empc.models import (
     GROWTH_STEADY_STATE,
     economic_growth,
@@ -26,7 +26,7 @@ COARSE = 0.04
 
 @pytest.fixture(scope="module")
 def osc():
-    s = harmonic_oscillator(spacing=COARSE)
+    s = harmonic_oscillator(spacing=COARSE, orbit_points=False)
     return s, optimal_orbit(s)
 
 
@@ -34,7 +34,7 @@ def osc():
 def osc_aligned(osc):
     s, orbit = osc
     ref = refine_orbit(s, orbit)
-    t = harmonic_oscillator(spacing=COARSE, extra=axis_points(ref))
+    t = harmonic_oscillator(spacing=COARSE, orbit_points=False, extra=axis_points(ref))
     return t, optimal_orbit(t)
 
 
@@ -146,7 +146,7 @@ def test_orbit_points_put_the_continuous_orbit_on_a_coarse_grid():
     grid has p*_grid = 6 and l*_grid = the refined l* (within the input tolerance)."""
     from finite_empc.models import OSCILLATOR_REFINED_ORBIT
 
-    plain = optimal_orbit(harmonic_oscillator(0.048))
+    plain = optimal_orbit(harmonic_oscillator(0.048, orbit_points=False))
     s = harmonic_oscillator(0.048, orbit_points=True)
     orbit = optimal_orbit(s)
     assert orbit.period == 6

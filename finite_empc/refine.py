@@ -1,0 +1,626 @@
+"""Local continuous refinement of grid answers: orbits and MPC closed loops.
+
+The grid (:mod:`finite_empc.grid`) solves a continuous problem exactly *on the
+grid*: globally, but with a discretisation error. This module starts a local
+nonlinear-programming solve (scipy's SLSQP, the ``refine`` extra) from the
+grid's answer, so that the grid picks the basin and the local solve adds the
+digits:
+
+* :func:`refine_orbit`: the optimal periodic orbit of the continuous system
+  (Definition 'optimal periodic orbit'; its mean cost is the continuous
+  ``l*``), started at the grid's optimal orbit;
+* :func:`refine_closed_loop`: the MPC closed loop of the continuous system
+  (``mu_N^beta`` of eq. (MPC), undiscounted MPC, or p-step MPC ``nu_N``): at each
+  step the continuous optimal control problem (eq. (costfct) with the
+  constraints ``x_u(k, x) in X`` for ``k = 0..N`` and ``u(k) in U``) is solved
+  locally, started at the grid's optimal open loop from the nearest grid
+  state (and optionally at further seeds), and the best local solution's
+  first input(s) are applied to the continuous state.
+
+A local solve finds *a* local optimum; which one depends on the seed. The
+grid seed is the global optimum of a nearby problem, which is what a
+continuous solver warm-started from its previous solution lacks (see the
+paper's remark on local optima in Example 'Harmonic oscillator'). Grid errors
+can still make a different basin the continuous optimum when two basins are
+close in cost; ``spread`` adds seeds from the grid's optimal open loops of
+nearby horizons, ``shift`` the previous step's solution, and the lowest local
+optimum is kept. Every result records the solver's failures and the largest
+constraint violation.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .arithmetic import Arithmetic
+from .discount import as_discount, check_horizon
+from .dp import Solution, solve
+from .grid import GriddedSystem, _required_input
+from .orbits import optimal_orbit
+
+__all__ = ["Refinement", "refine_orbit", "axis_points", "RefinedClosedLoop", "refine_closed_loop"]
+
+#: Relative step of the central differences used for cost gradients (and for
+#: the Jacobian of ``f`` when the model is not linear): ``eps**(1/3)``, so the
+#: gradient error is about ``1e-11`` relative for smooth costs.
+FD_STEP = float(np.finfo(float).eps ** (1 / 3))
+#: Two local optima whose costs differ by at most this (absolute) count as the
+#: same when seeds are compared; the first seed (the grid's) wins such ties.
+SEED_TIE = 1e-10
+
+
+def _minimize():
+    try:
+        from scipy.optimize import minimize
+    except ImportError:  # pragma: no cover - scipy is installed in CI
+        raise ImportError("the refinement needs scipy: pip install finite_empc[refine]") from None
+    return minimize
+
+
+def _one_blas_thread():
+    """Context limiting BLAS to one thread during the local solves.
+
+    SLSQP's subproblems are small dense solves; a multi-threaded OpenBLAS
+    makes them 10-100x slower when the cores are busy (measured: 0.01 s vs
+    0.5-3 s for the same 88-variable solve). threadpoolctl (in the ``refine``
+    extra) sets the limit at run time; without it the solves run unchanged.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl comes with the refine and test extras
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def _check_gridded(system):
+    if not isinstance(system, GriddedSystem):
+        raise TypeError(f"system: expected a GriddedSystem (from finite_empc.grid or finite_empc.models), "
+                        f"got {type(system).__name__}")
+
+
+# ------------------------------------------------------------------ orbits
+@dataclass(frozen=True)
+class Refinement:
+    """A locally refined periodic orbit of the continuous system; see :func:`refine_orbit`.
+
+    Attributes
+    ----------
+    states, inputs : ndarray, shape (p, d), (p, d_u)
+        One period of the refined orbit (``x_{k+1} = f(x_k, u_k)``, cyclic).
+    mean_cost : float
+        Its mean stage cost: the continuous ``l*`` if the grid found the right basin.
+    grid_mean_cost : float
+        The starting grid orbit's mean cost ``l*_grid``.
+    gap : float
+        ``grid_mean_cost - mean_cost`` (>= 0 up to solver accuracy under the inner rule).
+    period : int
+    success : bool
+        The solver's success flag.
+    message : str
+    max_violation : float
+        Largest violation of the dynamics, box and ``admissible`` constraints.
+    minimal_period : int
+        Least ``q`` dividing ``period`` with ``states`` ``q``-periodic (to
+        ``1e-6``): a grid orbit of two laps refines to one orbit of half the length.
+    """
+
+    states: np.ndarray = field(repr=False)
+    inputs: np.ndarray = field(repr=False)
+    mean_cost: float
+    grid_mean_cost: float
+    gap: float
+    period: int
+    success: bool
+    message: str
+    max_violation: float
+    minimal_period: int
+
+
+def _cycle_from(system, orbit):
+    if orbit is None:
+        orbit = optimal_orbit(system)
+    states = list(getattr(orbit, "states", orbit))
+    if len(states) >= 2 and states[0] == states[-1] and getattr(orbit, "period", len(states)) == len(states) - 1:
+        states = states[:-1]
+    idx = np.array([system.index(s) for s in states], dtype=np.intp)
+    if len(idx) == 0:
+        raise ValueError("orbit: expected at least one state")
+    inputs = getattr(orbit, "inputs", None)
+    x = system.coordinates[idx]
+    if system.rule == "inner":
+        y = system.coordinates[np.roll(idx, -1)]
+        u = _required_input(system.model["A"], system.model["Binv"], x, y)
+        grid_cost = float(np.mean(system.model["cost"](x, u)))
+    else:
+        if inputs is None:
+            raise ValueError("orbit: an input-grid system needs the orbit's inputs (an Orbit with .inputs)")
+        u = system.input_points[np.asarray(list(inputs)[:len(idx)], dtype=np.intp)]
+        grid_cost = float(np.mean(system.model["cost"](x, u)))
+    return x, u, grid_cost
+
+
+def refine_orbit(system: GriddedSystem, orbit=None, *, ftol: float = 1e-15, maxiter: int = 500) -> Refinement:
+    """Refine a grid orbit into a periodic orbit of the continuous system (local, SLSQP).
+
+    Unknowns are the ``p`` states and ``p`` inputs of one period; the problem
+    is ``min (1/p) sum_k l(x_k, u_k)`` subject to ``x_{(k+1) mod p} = f(x_k, u_k)``,
+    the state and input boxes and ``admissible(x_k, u_k)`` (used as a
+    constraint only through the final violation check). Started at the grid's
+    optimal orbit, the grid has found the global basin and the local solve adds
+    the digits. Needs scipy (``pip install finite_empc[refine]``).
+
+    Parameters
+    ----------
+    system : GriddedSystem
+    orbit : Orbit or sequence of state labels, optional
+        One period (an ``Orbit`` from :func:`finite_empc.orbits.optimal_orbit`,
+        or labels ``x_0..x_{p-1}``). Default: the optimal grid orbit.
+    ftol, maxiter : float, int
+        SLSQP settings.
+
+    Returns
+    -------
+    Refinement
+
+    Raises
+    ------
+    ImportError
+        If scipy is missing.
+    ValueError
+        An unknown state or an empty orbit.
+    """
+    minimize = _minimize()
+    _check_gridded(system)
+    x0, u0, grid_cost = _cycle_from(system, orbit)
+    p, d = x0.shape
+    du = u0.shape[1]
+    m = system.model
+    f, cost = m["f"], m["cost"]
+
+    def split(z):
+        return z[:p * d].reshape(p, d), z[p * d:].reshape(p, du)
+
+    def objective(z):
+        x, u = split(z)
+        return float(np.mean(cost(x, u)))
+
+    def dynamics(z):
+        x, u = split(z)
+        return (np.roll(x, -1, axis=0) - f(x, u)).ravel()
+
+    bounds = [(lo, hi) for _ in range(p) for lo, hi in zip(m["state_lo"], m["state_hi"])]
+    bounds += [(lo, hi) for _ in range(p) for lo, hi in zip(m["input_lo"], m["input_hi"])]
+    z0 = np.concatenate([x0.ravel(), np.clip(u0, m["input_lo"], m["input_hi"]).ravel()])
+    with _one_blas_thread():
+        res = minimize(objective, z0, method="SLSQP", bounds=bounds,
+                       constraints=[{"type": "eq", "fun": dynamics}], options=dict(ftol=ftol, maxiter=maxiter))
+    x, u = split(res.x)
+    viol = float(np.max(np.abs(dynamics(res.x)))) if p * d else 0.0
+    lo = np.concatenate([np.tile(m["state_lo"], p), np.tile(m["input_lo"], p)])
+    hi = np.concatenate([np.tile(m["state_hi"], p), np.tile(m["input_hi"], p)])
+    viol = max(viol, float(np.max(np.maximum(lo - res.x, 0))), float(np.max(np.maximum(res.x - hi, 0))))
+    if m.get("admissible") is not None and not np.all(m["admissible"](x, u)):
+        viol = max(viol, np.inf)
+    mean = objective(res.x)
+    q = next(q for q in range(1, p + 1) if p % q == 0 and np.allclose(np.roll(x, -q, axis=0), x, rtol=0, atol=1e-6))
+    return Refinement(states=x, inputs=u, mean_cost=mean, grid_mean_cost=grid_cost, gap=grid_cost - mean,
+                      period=p, success=bool(res.success), message=str(res.message), max_violation=viol,
+                      minimal_period=q)
+
+
+def axis_points(refinement: Refinement) -> tuple:
+    """Per axis, the sorted distinct coordinates of a refined orbit's states.
+
+    Pass them as extra axis points (e.g. ``harmonic_oscillator(extra=...)``)
+    to put that continuous orbit on the grid: its transitions then pass the
+    inner rule up to the tolerance, and ``l*_grid`` equals its mean cost.
+    """
+    x = np.asarray(refinement.states, dtype=float)
+    return tuple(np.unique(x[:, j]) for j in range(x.shape[1]))
+
+
+# ------------------------------------------------------------------ closed loops
+@dataclass(frozen=True)
+class RefinedClosedLoop:
+    """An MPC closed loop of the continuous system; see :func:`refine_closed_loop`.
+
+    A finite simulation (``steps`` steps), not an exact limit cycle: the
+    accumulated cost is known for ``T <= steps`` only.
+
+    Attributes
+    ----------
+    horizon, apply : int
+        ``N`` and the number of inputs applied per solve (1, or ``p`` for p-step MPC).
+    discount : str
+        Name of the discount.
+    states : ndarray, shape (steps + 1, d)
+        Closed-loop states ``x(0) = x0, ..., x(steps)`` (continuous coordinates).
+    inputs : ndarray, shape (steps, d_u)
+        Applied inputs.
+    costs : ndarray, shape (steps,)
+        Stage costs ``l(x(t), u(t))``.
+    l_star : float or None
+        Reference ``l*`` for the transient performance.
+    optimal_period : int or None
+        ``p*`` of the reference orbit (None when ``l*`` was given as a number).
+    solves, iterations : int
+        Local solves run (one per seed and MPC step) and their SLSQP iterations.
+    failures : tuple of (int, str)
+        ``(t, message)`` where the chosen local solve did not report success
+        (typically an iteration limit or a line search stopped at the optimum).
+    reseeded : tuple of (int, str, float)
+        ``(t, seed, gain)`` where a seed other than the grid's optimal open loop
+        of horizon ``N`` gave the lowest local optimum, lower by ``gain``.
+    max_violation : float
+        Largest violation of the dynamics and box constraints over the chosen
+        open-loop solutions and the closed-loop states.
+    """
+
+    horizon: int
+    discount: str
+    apply: int
+    states: np.ndarray = field(repr=False)
+    inputs: np.ndarray = field(repr=False)
+    costs: np.ndarray = field(repr=False)
+    l_star: float | None
+    optimal_period: int | None
+    solves: int
+    iterations: int
+    failures: tuple
+    reseeded: tuple
+    max_violation: float
+
+    @property
+    def steps(self) -> int:
+        return len(self.inputs)
+
+    def accumulated_cost(self, T: int) -> float:
+        """``J_T(x0, mu) = sum_{t<T} l(x(t), u(t))`` for ``0 <= T <= steps``.
+
+        Raises
+        ------
+        ValueError
+            If ``T`` is negative or beyond the simulated ``steps``.
+        """
+        if isinstance(T, bool) or not isinstance(T, (int, np.integer)) or not 0 <= T <= self.steps:
+            raise ValueError(f"T={T!r}: expected an int in [0, steps={self.steps}] (a refined closed loop "
+                             "is a finite simulation; pass a larger steps= to refine_closed_loop)")
+        return float(np.sum(self.costs[:int(T)]))
+
+    def transient_cost(self, T: int) -> float:
+        """``J_T(x0, mu) - T l*`` (Example 'Harmonic oscillator', point (iii))."""
+        if self.l_star is None:
+            raise ValueError("l* is unknown for this closed loop; pass mean_cost= to refine_closed_loop")
+        return self.accumulated_cost(T) - T * self.l_star
+
+    def transient_performance(self, T0: int = 25, p: int | None = None) -> float:
+        """``J^tr = (1/p) sum_{T=T0}^{T0+p-1} (J_T - T l*)`` (needs ``steps >= T0 + p - 1``)."""
+        if p is None:
+            if self.optimal_period is None:
+                raise ValueError("p is unknown: pass p= or give refine_closed_loop a Refinement or Orbit as mean_cost")
+            p = self.optimal_period
+        p = check_horizon(p, "p")
+        return sum(self.transient_cost(T) for T in range(T0, T0 + p)) / p
+
+    def final_average_cost(self, p: int | None = None) -> float:
+        """Mean stage cost of the last ``p`` steps (default ``p*``): an estimate of ``J_inf^av``.
+
+        Unlike :attr:`ClosedLoop.average_cost` this is not exact: a continuous
+        closed loop need not become periodic in finitely many steps. Compare
+        successive windows (``costs``) to see whether it has settled.
+        """
+        if p is None:
+            if self.optimal_period is None:
+                raise ValueError("p is unknown: pass p= or give refine_closed_loop a Refinement or Orbit as mean_cost")
+            p = self.optimal_period
+        p = check_horizon(p, "p")
+        if p > self.steps:
+            raise ValueError(f"p={p}: expected at most steps={self.steps}")
+        return float(np.mean(self.costs[-p:]))
+
+    def distance_to(self, states) -> np.ndarray:
+        """Per closed-loop state, the Euclidean distance to the nearest of ``states`` (e.g. a refined orbit's)."""
+        ref = np.asarray(getattr(states, "states", states), dtype=float)
+        return np.sqrt(((self.states[:, None, :] - ref[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
+
+
+def _box_violation(v, lo, hi) -> float:
+    return float(max(np.max(lo - v, initial=0.0), np.max(v - hi, initial=0.0)))
+
+
+def _row_jacobian(fun, x, u):
+    """Central-difference derivatives of a row-vectorised ``fun(x, u)`` with respect to each row's ``x`` and ``u``.
+
+    ``fun`` maps ``(m, d), (m, d_u)`` to ``(m,)`` or ``(m, r)``; returns arrays of
+    shape ``(m, r, d)`` and ``(m, r, d_u)``.
+    """
+    def diff(v, other, first):
+        out = []
+        for j in range(v.shape[1]):
+            h = FD_STEP * np.maximum(1.0, np.abs(v[:, j]))
+            hi, lo = v.copy(), v.copy()
+            hi[:, j] += h
+            lo[:, j] -= h
+            fh = fun(hi, other) if first else fun(other, hi)
+            fl = fun(lo, other) if first else fun(other, lo)
+            d = (np.asarray(fh, float).reshape(len(v), -1) - np.asarray(fl, float).reshape(len(v), -1))
+            out.append(d / (2 * h)[:, None])
+        return np.stack(out, axis=2)
+
+    return diff(x, u, True), diff(u, x, False)
+
+
+class _ContinuousOCP:
+    """The horizon-``N`` problem of eq. (costfct) from a continuous state, multiple shooting.
+
+    Unknowns ``z = (x_1..x_N, u_0..u_{N-1})``; equality constraints
+    ``x_{k+1} = f(x_k, u_k)`` (``x_0`` fixed); bounds: the state and input boxes.
+    """
+
+    def __init__(self, system: GriddedSystem, horizon: int, weights: np.ndarray):
+        m = system.model
+        self.f, self.cost = m["f"], m["cost"]
+        self.N, self.w = horizon, weights
+        self.d = system.grid.dim
+        self.du = len(m["input_lo"])
+        self.linear = (np.asarray(m["A"], float), np.asarray(m["B"], float)) if "A" in m else None
+        self.bounds = ([(lo, hi) for _ in range(horizon) for lo, hi in zip(m["state_lo"], m["state_hi"])]
+                       + [(lo, hi) for _ in range(horizon) for lo, hi in zip(m["input_lo"], m["input_hi"])])
+        self.lo = np.array([b[0] for b in self.bounds])
+        self.hi = np.array([b[1] for b in self.bounds])
+
+    def split(self, z):
+        N, d = self.N, self.d
+        return z[:N * d].reshape(N, d), z[N * d:].reshape(N, self.du)
+
+    def rows(self, x0, z):
+        xs, us = self.split(z)
+        return np.vstack([x0[None, :], xs[:-1]]), us, xs
+
+    def objective(self, x0, z):
+        xk, uk, _ = self.rows(x0, z)
+        return float(np.dot(self.w, np.asarray(self.cost(xk, uk), float).reshape(self.N)))
+
+    def gradient(self, x0, z):
+        xk, uk, _ = self.rows(x0, z)
+        gx, gu = _row_jacobian(self.cost, xk, uk)
+        gx = gx[:, 0, :] * self.w[:, None]
+        gu = gu[:, 0, :] * self.w[:, None]
+        gx[0] = 0.0                                       # x_0 is fixed; the unknown x_k enters row k
+        return np.concatenate([np.vstack([gx[1:], np.zeros((1, self.d))]).ravel(), gu.ravel()])
+
+    def residual(self, x0, z):
+        xk, uk, xs = self.rows(x0, z)
+        return (xs - np.asarray(self.f(xk, uk), float).reshape(self.N, self.d)).ravel()
+
+    def jacobian(self, x0, z):
+        N, d, du = self.N, self.d, self.du
+        xk, uk, _ = self.rows(x0, z)
+        if self.linear is not None:
+            fx, fu = np.broadcast_to(self.linear[0], (N, d, d)), np.broadcast_to(self.linear[1], (N, d, du))
+        else:
+            fx, fu = _row_jacobian(self.f, xk, uk)
+        J = np.zeros((N * d, N * (d + du)))
+        for k in range(N):
+            J[k * d:(k + 1) * d, k * d:(k + 1) * d] = np.eye(d)
+            if k:
+                J[k * d:(k + 1) * d, (k - 1) * d:k * d] = -fx[k]
+            J[k * d:(k + 1) * d, N * d + k * du:N * d + (k + 1) * du] = -fu[k]
+        return J
+
+    def violation(self, x0, z) -> float:
+        return max(float(np.max(np.abs(self.residual(x0, z)))), _box_violation(z, self.lo, self.hi))
+
+    def local_solution(self, minimize, x0, name, z0, ftol, maxiter):
+        """``(name, result, violation, value)``; ``value`` is infinite above :data:`VIOLATION_LIMIT`."""
+        res = self.solve(minimize, x0, z0, ftol, maxiter)
+        viol = self.violation(x0, res.x)
+        return name, res, viol, (float(res.fun) if viol <= VIOLATION_LIMIT else np.inf)
+
+    def solve(self, minimize, x0, z0, ftol, maxiter):
+        z0 = np.clip(z0, self.lo, self.hi)
+        if self.linear is not None:  # constant Jacobian: build once per solve
+            J = self.jacobian(x0, z0)
+            jac = lambda z: J  # noqa: E731
+        else:
+            jac = lambda z: self.jacobian(x0, z)  # noqa: E731
+        return minimize(lambda z: self.objective(x0, z), z0, jac=lambda z: self.gradient(x0, z), method="SLSQP",
+                        bounds=self.bounds, constraints=[dict(type="eq", fun=lambda z: self.residual(x0, z), jac=jac)],
+                        options=dict(ftol=ftol, maxiter=maxiter))
+
+
+def _grid_plan(system: GriddedSystem, solution: Solution, i: int, n: int, N: int) -> np.ndarray:
+    """The grid's optimal open loop of horizon ``n`` from state ``i``, cut or continued to ``N`` steps, as ``z``."""
+    states, inputs = solution.open_loop(system.states[i], n)
+    states, inputs = list(states), list(inputs)
+    while len(inputs) < N:  # continue with the optimal open loop of the remaining length from the end state
+        more_s, more_u = solution.open_loop(states[-1], min(N - len(inputs), solution.horizon))
+        states += list(more_s[1:])
+        inputs += list(more_u)
+    idx = np.array([system.index(s) for s in states[:N + 1]], dtype=np.intp)
+    x = system.coordinates[idx]
+    if system.rule == "inner":
+        u = _required_input(system.model["A"], system.model["Binv"], x[:-1], x[1:])
+    else:
+        u = system.input_points[np.asarray(inputs[:N], dtype=np.intp)]
+    return np.concatenate([x[1:].ravel(), u.ravel()])
+
+
+def _reference(system, x0, mean_cost):
+    """``(l*, p*)`` from a number, a Refinement, an Orbit, or the refined optimal orbit reachable from ``x0``."""
+    if mean_cost is None:
+        mean_cost = refine_orbit(system, optimal_orbit(system, reachable_from=system.locate(x0)))
+    if isinstance(mean_cost, Refinement):
+        return float(mean_cost.mean_cost), int(mean_cost.minimal_period)
+    if hasattr(mean_cost, "mean_cost") and hasattr(mean_cost, "period"):
+        return float(mean_cost.mean_cost), int(mean_cost.period)
+    value = float(mean_cost)
+    if not np.isfinite(value):
+        raise ValueError(f"mean_cost={mean_cost!r}: expected a finite number, a Refinement or an Orbit")
+    return value, None
+
+
+#: A chosen open-loop solution may violate the constraints by at most this much.
+VIOLATION_LIMIT = 1e-6
+
+
+def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, discount="linear", apply: int = 1,
+                       solution: Solution | None = None, mean_cost=None, spread: int = 0,
+                       spread_steps: int | None = None, shift: bool = False, ftol: float = 1e-13, maxiter: int = 500) -> RefinedClosedLoop:
+    """The MPC closed loop of the continuous system, each step solved locally from grid seeds.
+
+    At each MPC step ``t`` (every ``apply`` steps) from the continuous state
+    ``x(t)``, the continuous problem ``min sum_{k<N} w_N(k) l(x_k, u_k)``
+    subject to ``x_{k+1} = f(x_k, u_k)``, ``x_k`` in the state box
+    (``k = 1..N``) and ``u_k`` in the input box (eq. (costfct) and the
+    constraints of Section 'Setup'; ``w_N = beta_N`` for ``discount="linear"``,
+    i.e. ``mu_N^beta`` of eq. (MPC)) is solved by SLSQP from each seed:
+
+    * the grid's optimal open loop of horizon ``N`` from the grid state nearest
+      to ``x(t)`` (:meth:`GriddedSystem.locate`; ``x_0 = x(t)`` is not moved to
+      the grid, the solver absorbs the offset);
+    * with ``spread = s > 0``, also the grid's optimal open loops of horizons
+      ``N - s .. N + s`` (cut to ``N`` steps, or continued by the optimal open
+      loop of the remaining length), duplicates dropped; at every MPC step, or
+      at the first ``spread_steps`` MPC steps only (where the closed loop
+      picks its basin; each seed costs one more local solve);
+    * with ``shift=True``, also the previous step's solution shifted by
+      ``apply`` steps (its last input repeated): what a warm-started
+      continuous MPC solver would use.
+
+    The lowest local optimum wins (ties within :data:`SEED_TIE` go to the
+    earlier seed); its first ``apply`` inputs are applied to the continuous
+    dynamics. Cost gradients are central differences (:data:`FD_STEP`); the
+    dynamics' Jacobian is exact for the inner rule (``A``, ``B``).
+
+    Parameters
+    ----------
+    system : GriddedSystem
+        A gridded system (its ``model`` holds ``f``, the cost and the boxes).
+    x0 : array_like, shape (d,)
+        Initial state (continuous coordinates; need not be a grid point).
+    horizon : int
+        ``N``.
+    steps : int
+        Closed-loop steps to simulate.
+    discount : str or Discount
+        Discount of the MPC cost (default ``"linear"``); p-step MPC ``nu_N`` is
+        ``discount="undiscounted", apply=p``.
+    apply : int
+        Inputs applied per solve, ``1 <= apply <= horizon``.
+    solution : Solution, optional
+        The grid's DP solution for this discount (horizon at least ``N``, and
+        at least ``N + spread`` for all ``spread`` seeds); solved if omitted.
+    mean_cost : float, Refinement or Orbit, optional
+        Reference ``l*`` (and ``p*``) for the transient performance; default:
+        :func:`refine_orbit` of the optimal grid orbit reachable from ``x0``.
+    spread : int
+        Extra grid seeds from the horizons ``N +- spread`` (default 0).
+    spread_steps : int, optional
+        Use the ``spread`` seeds at the first ``spread_steps`` MPC steps only
+        (default: at every step).
+    shift : bool
+        Also seed with the shifted previous solution (default False).
+    ftol, maxiter : float, int
+        SLSQP settings per solve.
+
+    Returns
+    -------
+    RefinedClosedLoop
+
+    Raises
+    ------
+    ImportError
+        If scipy is missing.
+    TypeError
+        If ``system`` is not a GriddedSystem or ``solution`` not a Solution.
+    ValueError
+        Bad ``horizon``, ``steps``, ``apply``, ``spread``, ``x0`` or
+        ``solution``; or if no seed gives a solution within
+        :data:`VIOLATION_LIMIT` of the constraints (the message names the step
+        and the state).
+
+    Examples
+    --------
+    >>> from finite_empc.models import harmonic_oscillator, oscillator_initial_states
+    >>> s = harmonic_oscillator(spacing=0.04, orbit_points=True)
+    >>> cl = refine_closed_loop(s, oscillator_initial_states()["x0^1"], horizon=15, steps=30)
+    >>> round(cl.transient_performance(25), 4)  # the paper's Fig. 'tp' value at N = 15: 1.4958
+    1.4958
+    """
+    from .closed_loop import _resolve_solution  # lazy: closed_loop is a sibling, not a dependency of grid users
+
+    minimize = _minimize()
+    _check_gridded(system)
+    N = check_horizon(horizon)
+    steps = check_horizon(steps, "steps")
+    apply = check_horizon(apply, "apply")
+    if apply > N:
+        raise ValueError(f"apply={apply}: expected at most horizon={N}")
+    for name, v in (("spread", spread), ("spread_steps", 0 if spread_steps is None else spread_steps)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise ValueError(f"{name}={v!r}: expected an int >= 0")
+    d = as_discount(discount)
+    # without a given solution, solve far enough for every spread seed; a given one must reach N
+    solution = _resolve_solution(system, N if solution is not None else N + spread, d, solution)
+    x = np.asarray(x0, dtype=float).ravel()
+    if x.shape != (system.grid.dim,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"x0={x0!r}: expected {system.grid.dim} finite coordinates")
+    l_star, p_star = _reference(system, x, mean_cost)
+    weights = np.array([float(d.weight(N, k, Arithmetic(False))) for k in range(N)])
+    ocp = _ContinuousOCP(system, N, weights)
+    m = system.model
+    spread_horizons = [n for n in range(max(1, N - spread), min(solution.horizon, N + spread) + 1) if n != N]
+    states, inputs = [x.copy()], []
+    solves = iterations = 0
+    failures, reseeded = [], []
+    worst = _box_violation(x, m["state_lo"], m["state_hi"])
+    prev = None
+    with _one_blas_thread():
+        while len(inputs) < steps:
+            t = len(inputs)
+            i = system.locate(x)
+            seeds = []
+            solve_index = t // apply
+            for n in [N] + (spread_horizons if spread_steps is None or solve_index < spread_steps else []):
+                z0 = _grid_plan(system, solution, i, n, N)
+                if not any(np.array_equal(z0, z) for _, z in seeds):
+                    seeds.append((f"grid horizon {n}", z0))
+            if shift and prev is not None:
+                xs, us = ocp.split(prev)
+                xs = np.vstack([xs[apply:], np.repeat(xs[-1:], apply, axis=0)])
+                us = np.vstack([us[apply:], np.repeat(us[-1:], apply, axis=0)])
+                seeds.append(("shifted previous solution", np.concatenate([xs.ravel(), us.ravel()])))
+            results = [ocp.local_solution(minimize, x, name, z0, ftol, maxiter) for name, z0 in seeds]
+            solves += len(results)
+            iterations += sum(int(r[1].nit) for r in results)
+            best = results[0]
+            for r in results[1:]:
+                if r[3] < best[3] - SEED_TIE:
+                    best = r
+            name, res, viol, value = best
+            if not np.isfinite(value):
+                raise ValueError(f"step t={t}, state x={x.tolist()}: no seed gave a solution within {VIOLATION_LIMIT} of "
+                                 f"the constraints (horizon {N}); the continuous problem may be infeasible there")
+            if best is not results[0]:
+                reseeded.append((t, name, float(results[0][3] - value)))
+            if not res.success:
+                failures.append((t, str(res.message)))
+            worst = max(worst, viol)
+            prev = res.x
+            _, us = ocp.split(res.x)
+            for k in range(min(apply, steps - t)):
+                u = np.clip(us[k], m["input_lo"], m["input_hi"])
+                inputs.append(u)
+                x = np.asarray(m["f"](x[None, :], u[None, :]), float).reshape(-1)
+                worst = max(worst, _box_violation(x, m["state_lo"], m["state_hi"]))
+                states.append(x.copy())
+    X = np.array(states)
+    U = np.array(inputs).reshape(len(inputs), len(m["input_lo"]))
+    costs = np.asarray(m["cost"](X[:-1], U), float).reshape(len(U)) if len(U) else np.zeros(0)
+    return RefinedClosedLoop(horizon=N, discount=d.name, apply=apply, states=X, inputs=U, costs=costs,
+                             l_star=l_star, optimal_period=p_star, solves=solves, iterations=iterations,
+                             failures=tuple(failures), reseeded=tuple(reseeded), max_violation=worst)
