@@ -9,6 +9,9 @@ The paper's numbers are copied from its figure files into
 * Figs. 'ss', 'aap', 'tp': the oscillator on the main grid (undiscounted
   closed loops for ``N = 27``; ``J_av - l*`` and ``J^tr`` of the three schemes
   for ``N = 2..50``).
+* Figs. 'tp', 'aap', 'ss' again with refined continuous closed loops
+  (:func:`finite_empc.refine.refine_closed_loop`, seeded by the grid; run in
+  parallel over the horizons, one process per core).
 * Fig. 'conv_speed': economic growth, ``J_av - l*`` of LDE-MPC and
   undiscounted MPC up to ``N = 10^4`` with the log-log slope.
 
@@ -21,6 +24,8 @@ from __future__ import annotations
 import csv
 import io
 import math
+import multiprocessing
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -138,11 +143,13 @@ class _Run:
 
 
 def _peak_rss_gb() -> float:
-    """Peak resident memory of this process in GB (0 where the platform does not tell)."""
+    """Peak resident memory of this process or its largest worker in GB (0 where the platform does not tell)."""
     try:
         import resource
 
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6  # kB on Linux
+        self_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kB on Linux
+        child_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # the largest worker (shared pages count)
+        return max(self_kb, child_kb) / 1e6
     except (ImportError, AttributeError):  # pragma: no cover - not on Linux
         return 0.0
 
@@ -191,14 +198,18 @@ def _fig_motiv_exmp(run: _Run):
 #: Grid settings per quality. ``aligned``: add the refined continuous orbit's
 #: coordinates to the grid axes (``harmonic_oscillator(orbit_points=True)``),
 #: so that the optimal orbit is a grid cycle and ``l*_grid = l*`` up to the
-#: refinement's accuracy.
+#: refinement's accuracy. ``refine``: horizons per scheme of the refined
+#: continuous closed loops (:func:`finite_empc.refine.refine_closed_loop`).
 QUALITY = {
     "quick": dict(spacing=0.048, aligned=False, period_spacing=0.048, max_period=24, growth=(1e-8, 1.15),
-                  convergence=(), growth_max_N=1000),
+                  convergence=(), growth_max_N=1000,
+                  refine=dict(linear=(15, 18, 24), pstep=(13,), undiscounted=(9, 27))),
     "default": dict(spacing=0.01, aligned=True, period_spacing=0.03, max_period=100, growth=(1e-9, 1.06),
-                    convergence=(0.048, 0.02, 0.01), growth_max_N=10000),
+                    convergence=(0.048, 0.02, 0.01), growth_max_N=10000,
+                    refine=dict(linear=range(2, 51), pstep=range(6, 51), undiscounted=range(2, 51))),
     "fine": dict(spacing=0.0052, aligned=True, period_spacing=0.03, max_period=100, growth=(1e-10, 1.03),
-                 convergence=(0.048, 0.02, 0.01, 0.0052), growth_max_N=10000),
+                 convergence=(0.048, 0.02, 0.01, 0.0052), growth_max_N=10000,
+                 refine=dict(linear=range(2, 51), pstep=range(6, 51), undiscounted=range(2, 51))),
 }
 
 #: The paper's l* of Example 'Harmonic oscillator' (mean cost of its orbit in Fig. 'ss').
@@ -390,7 +401,7 @@ def _oscillator_figures(run: _Run):
     if lde_bad:
         run.diffs.append(f"Fig. 'aap': LDE-MPC misses the optimal grid orbit for N in {lde_bad}.")
     run.diffs.append("Fig. 'aap': where LDE-MPC and p*-step MPC reach the orbit, J_av - l* is exactly 0 on the grid; "
-                     "the paper's values there (2.35e-5) are its solver's accuracy.")
+                     "the paper's 2.35e-5 there is reproduced by the refined continuous loops (below).")
     if min(pst_opt, default=99) < 11:
         run.diffs.append(f"Fig. 'aap': p*-step MPC reaches the optimal orbit from N = {min(pst_opt)} on the grid "
                          "(paper: N >= 11).")
@@ -426,6 +437,190 @@ def _oscillator_figures(run: _Run):
         "| N | J_av-l* und | paper | lin | paper | p*-step | paper | J^tr und | paper | lin | paper | p*-step | paper |\n"
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + sel_rows + "\n\n"
         "Full table: `aap_tp.csv`.\n")
+    if refined is not None:
+        _refined_oscillator(run, s, sols, ref, oscillator_initial_states())
+
+
+#: Seeds of the refined closed loops: the grid plans of horizons N-6..N+6 (one period p* either side).
+REFINE_SPREAD = 6
+#: Steps of each refined closed loop: J^tr needs T <= 30; J_av is estimated from the last 6 steps.
+REFINE_STEPS = 42
+#: A refined loop from x0^2 whose final states are within this distance of the optimal orbit "reaches" it.
+SS_NEAR = 0.05
+
+
+#: What the refined closed-loop workers read (set before the worker processes fork, cleared after).
+_REFINE_WORK: dict = {}
+
+
+def _jobs(n_tasks: int) -> int:
+    """Worker processes for the refined loops: one per core, and only where ``fork`` shares the grid."""
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return 1
+    return max(1, min(n_tasks, os.cpu_count() or 1))
+
+
+def _parallel_map(fn, tasks, jobs):
+    if jobs <= 1:
+        return [fn(t) for t in tasks]
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as ex:
+        return list(ex.map(fn, tasks))
+
+
+def _refine_task(task):
+    """One refined closed loop from x0^1 (runs in a worker): J^tr, J_av - l* and bookkeeping."""
+    from .refine import refine_closed_loop
+
+    key, N = task
+    w = _REFINE_WORK
+    disc, apply, sol, spread_steps = w["setups"][key]
+    ref = w["ref"]
+    cl = refine_closed_loop(w["s"], w["x1"], horizon=N, steps=REFINE_STEPS, discount=disc, apply=apply,
+                            solution=sol, mean_cost=ref, spread=REFINE_SPREAD, spread_steps=spread_steps)
+    jav = cl.final_average_cost(6) - ref.mean_cost
+    settle = abs(float(np.mean(cl.costs[-12:-6])) - ref.mean_cost - jav)
+    return (cl.transient_performance(25, p=6), jav, settle, cl.solves, len(cl.reseeded), len(cl.failures),
+            cl.max_violation)
+
+
+def _refined_oscillator(run: _Run, s, sols, ref, starts):
+    """Figs. 'tp', 'aap' and 'ss' from continuous closed loops seeded by the grid (refine_closed_loop)."""
+    from .refine import refine_closed_loop, refine_open_loop
+
+    q = QUALITY[run.quality]["refine"]
+    t0 = time.perf_counter()
+    x1 = starts["x0^1"]
+    tp, aap = paper_series("tp"), paper_series("aap")
+    # p-step MPC re-plans every 6 steps, so its few solves all get the spread seeds; the 1-step schemes
+    # get them at the first solve, where the closed loop picks its basin (checked against seeds at every
+    # step for N = 2..35 undiscounted and N = 2..19 linear, see docs/refine.md)
+    setups = {"linear": ("linear", 1, sols[1], 1), "pstep": ("undiscounted", 6, sols[0], None),
+              "undiscounted": ("undiscounted", 1, sols[0], 1)}
+    tasks = sorted(((key, N) for key in setups for N in q[key]), key=lambda t: -t[1])  # long ones first
+    jobs = _jobs(len(tasks))
+    run.say(f"refined closed loops: {len(tasks)} loops (LDE, p*-step, undiscounted) on {jobs} process(es)")
+    _REFINE_WORK.update(s=s, ref=ref, x1=x1, setups=setups)
+    try:
+        out = dict(zip(tasks, _parallel_map(_refine_task, tasks, jobs)))
+    finally:
+        _REFINE_WORK.clear()
+    rows, res = [], {}
+    for key in setups:
+        for N in q[key]:
+            jtr, jav, settle, solves, reseeded, failures, viol = out[(key, N)]
+            pt = dict(zip(map(int, tp[key][0]), tp[key][1])).get(N)
+            pa = dict(zip(map(int, aap[key][0]), aap[key][1])).get(N)
+            res[(key, N)] = (jtr, pt, jav, pa)
+            rows.append((key, N, jtr, pt, jav, settle, pa, solves, reseeded, failures, viol))
+    run.write_csv("tp_aap_refined.csv", ["scheme", "N", "Jtr_refined", "Jtr_paper", "Jav_minus_lstar_refined",
+                                          "Jav_window_change", "Jav_paper", "solves", "reseeded_steps",
+                                          "solver_failures", "max_violation"], rows)
+    if run.plt is not None:
+        from .plot import plot_sweep
+
+        series = {k: ([N for (kk, N) in res if kk == k], [res[(k, N)][0] for (kk, N) in res if kk == k])
+                  for k in setups}
+        run.save(plot_sweep(series, r"$J^{\mathrm{tr}}(x_0^1,\mu)$, refined continuous loops",
+                            paper={k: tp[k] for k in setups}), "tp_refined.png")
+
+    def worst(key, lo=0):
+        d = {N: abs(v[0] - v[1]) for (k, N), v in res.items() if k == key and N >= lo and v[1] is not None}
+        return (max(d.values()), max(d, key=d.get)) if d else (float("nan"), None)
+
+    def off(key, tol=1e-4):
+        return [N for (k, N), v in res.items() if k == key and v[1] is not None and abs(v[0] - v[1]) > tol]
+
+    lde_dev, lde_N = worst("linear", 15)
+    jav_lde = [v[2] for (k, N), v in res.items() if k in ("linear", "pstep") and N >= 15]
+    jav_paper = [v[3] for (k, N), v in res.items() if k in ("linear", "pstep") and N >= 15 and v[3] is not None]
+    # the paper's N = 9 undiscounted result: the grid's best plan that waits at x0^1 vs its best plan that leaves
+    i1 = s.locate(x1)
+    a, c, prev = sols[0].stage(9, 0)
+    lo, hi = s.indptr[i1], s.indptr[i1 + 1]
+    cand = a * s.costs[lo:hi] + c * prev[s.heads[lo:hi]]
+    wait = s.heads[lo:hi] == i1
+    plans = {}
+    for name, mask in (("waits", wait), ("leaves", ~wait)):
+        h = int(s.heads[lo:hi][mask][np.argmin(cand[mask])])
+        plans[name] = refine_open_loop(s, x1, [s.states[i1]] + list(sols[0].open_loop(s.states[h], 8)[0]),
+                                       discount="undiscounted")
+    margin = plans["leaves"].value - plans["waits"].value
+    leaves = bool(np.abs(plans["leaves"].states[1] - x1).max() > 1e-6)
+    # Fig. 'ss' from x0^2: grid seeds, and grid plus shifted seeds (as a warm-started NLP solver would have)
+    ss, ss_rows = {}, []
+    if 27 in q["undiscounted"]:
+        for name, kw in (("grid seeds", dict(spread=REFINE_SPREAD, spread_steps=1)),
+                         ("grid + shifted seeds", dict(shift=True))):
+            cl = refine_closed_loop(s, starts["x0^2"], horizon=27, steps=60, discount="undiscounted",
+                                    solution=sols[0], mean_cost=ref, **kw)
+            X = cl.states
+            period = next((p for p in range(1, 13) if np.abs(X[-1] - X[-1 - p]).max() < 1e-6), None)
+            ss[name] = (cl.final_average_cost(6) - ref.mean_cost, float(cl.distance_to(ref)[-6:].max()),
+                        float(np.abs(X[-6:] - x1).max()), period)
+            ss_rows += [(name, t, *xy) for t, xy in enumerate(X)]
+        run.write_csv("ss_refined.csv", ["seeds", "t", "x1", "x2"], ss_rows)
+    elapsed = time.perf_counter() - t0
+    run.diffs.append(
+        f"Fig. 'tp' with refined continuous closed loops (grid-seeded SLSQP at every step): LDE-MPC's J^tr is "
+        f"within {lde_dev:.1e} of the paper for N >= 15 (worst N = {lde_N}); the grid alone is off by up to 0.1 "
+        f"there. Refined loops differ from the paper by more than 1e-4 at N = {off('linear')} (LDE), "
+        f"{off('pstep')} (p*-step) and {off('undiscounted')} (undiscounted): different local optima of a "
+        "continuous problem; see the refined section.")
+    if jav_lde:
+        run.diffs.append(
+            f"Fig. 'aap': the refined continuous LDE-MPC and p*-step loops (N >= 15) settle on a 6-periodic orbit "
+            f"about 0.0066 from the optimal one, J_av - l* between {min(jav_lde):.4e} and {max(jav_lde):.4e} "
+            f"(paper {min(jav_paper, default=float('nan')):.4e} to {max(jav_paper, default=float('nan')):.4e}): "
+            "the paper's 2.35e-5 is a property of the continuous closed loop, not solver noise. On the grid the "
+            "same loops reach the optimal orbit exactly (J_av - l*_grid = 0): the nearby off-optimal cycle is not a "
+            "grid cycle.")
+    for name, v in ss.items():
+        run.diffs.append(f"Fig. 'ss', x0^2, refined continuous loop ({name}): ends "
+                         + ("next to the optimal orbit (as the grid loop)" if v[1] < SS_NEAR else
+                            "away from the optimal orbit (as the paper's)")
+                         + f", farthest final state {v[1]:.3g} from it, {v[2]:.3g} from x0^1.")
+    sel = [N for N in (2, 4, 7, 9, 14, 15, 18, 19, 20, 24, 30, 34, 39, 45, 50)
+           if any((k, N) in res for k in setups)]
+    table = "\n".join(
+        f"| {N} | " + " | ".join(
+            (f"{res[(k, N)][0]:.6f} | {_g(res[(k, N)][1], 7)}" if (k, N) in res else "- | -") for k in setups) + " |"
+        for N in sel)
+    ss_lines = "".join(
+        f"- Fig. 'ss', from x0^2, undiscounted N = 27, refined with {name}: ends "
+        + (f"in a {v[3]}-periodic orbit" if v[3] else "without a period <= 12 after 60 steps")
+        + (" next to the optimal orbit" if v[1] < SS_NEAR else " away from the optimal orbit")
+        + f" (J_av - l* = {v[0]:.3g}; farthest final state from the optimal orbit {v[1]:.3g}, from x0^1 "
+        f"{v[2]:.3g}); the paper: trapped in a 6-periodic orbit around x0^1.\n"
+        for name, v in ss.items())
+    run.sections.append(
+        "## Refined continuous closed loops (Figs. 'tp', 'aap', 'ss')\n\n"
+        "`finite_empc.refine.refine_closed_loop`: at every MPC step the continuous horizon-N problem is solved "
+        "locally (SLSQP, multiple shooting) from the grid's optimal open loop of the nearest grid state and from "
+        f"the grid's plans of horizons N-{REFINE_SPREAD}..N+{REFINE_SPREAD} (at the first solve for the 1-step "
+        "schemes, at every solve for p*-step MPC); the lowest local optimum's first input(s) drive the continuous "
+        f"state. {REFINE_STEPS} steps per loop, J^tr over T = 25..30 against the refined l* = {ref.mean_cost:.10f}; "
+        f"J_av estimated from the last 6 steps (change from the 6 before: max "
+        f"{max(r[5] for r in rows):.1e}). Time: {elapsed:.1f} s for {len(rows)} loops. Full table: "
+        "`tp_aap_refined.csv`.\n\n"
+        "| N | LDE J^tr | paper | p*-step J^tr | paper | undiscounted J^tr | paper |\n"
+        "|---|---|---|---|---|---|---|\n" + table + "\n\n"
+        f"- LDE-MPC, N >= 15: max |J^tr - paper| = {lde_dev:.2e} (N = {lde_N}); target 0.03.\n"
+        f"- J^tr off the paper by more than 1e-4: LDE {off('linear')}, p*-step {off('pstep')}, undiscounted "
+        f"{off('undiscounted')}. Each refined step keeps the lowest of several local optima, so where the "
+        "refined J^tr is lower than the paper's the paper's solver missed a better optimum at some step; where "
+        "it is higher, either the paper found an optimum our seeds missed or the better plan makes a worse "
+        "closed loop (the MPC cost is not the closed-loop cost).\n"
+        f"- N = 9, undiscounted, at x0^1: the grid's best plan that waits refines to {plans['waits'].value:.6f}, "
+        f"its best plan that leaves to {plans['leaves'].value:.6f} (margin {margin:+.2e}"
+        + ("" if leaves else "; the leaving seed refines back to a plan that stays at x0^1")
+        + "). "
+        + ("Waiting is the better local optimum of the continuous problem too, so the paper's MPC, which "
+           "leaves x0^1 at N = 9, used a worse local optimum there.\n" if leaves and margin > 1e-9 else
+           "Leaving is better in the continuous problem: waiting on the grid is a discretisation effect.\n"
+           if leaves and margin < -1e-9 else "The grid seeds do not settle the question.\n")
+        + ss_lines)
 
 
 def _grid_convergence(run: _Run):

@@ -41,7 +41,8 @@ from .dp import Solution, solve
 from .grid import GriddedSystem, _required_input
 from .orbits import optimal_orbit
 
-__all__ = ["Refinement", "refine_orbit", "axis_points", "RefinedClosedLoop", "refine_closed_loop"]
+__all__ = ["Refinement", "refine_orbit", "axis_points", "RefinedOpenLoop", "refine_open_loop", "RefinedClosedLoop",
+           "refine_closed_loop"]
 
 #: Relative step of the central differences used for cost gradients (and for
 #: the Jacobian of ``f`` when the model is not linear): ``eps**(1/3)``, so the
@@ -432,6 +433,19 @@ class _ContinuousOCP:
                         options=dict(ftol=ftol, maxiter=maxiter))
 
 
+def _plan_vector(system: GriddedSystem, states, inputs=None) -> np.ndarray:
+    """``z = (x_1..x_N, u_0..u_{N-1})`` of a grid state path (labels), inputs from the rule."""
+    idx = np.array([system.index(s) for s in states], dtype=np.intp)
+    x = system.coordinates[idx]
+    if system.rule == "inner":
+        u = _required_input(system.model["A"], system.model["Binv"], x[:-1], x[1:])
+    else:
+        if inputs is None:
+            raise ValueError("an input-grid system needs the plan's inputs")
+        u = system.input_points[np.asarray(list(inputs), dtype=np.intp)]
+    return np.concatenate([x[1:].ravel(), u.ravel()])
+
+
 def _grid_plan(system: GriddedSystem, solution: Solution, i: int, n: int, N: int) -> np.ndarray:
     """The grid's optimal open loop of horizon ``n`` from state ``i``, cut or continued to ``N`` steps, as ``z``."""
     states, inputs = solution.open_loop(system.states[i], n)
@@ -440,13 +454,86 @@ def _grid_plan(system: GriddedSystem, solution: Solution, i: int, n: int, N: int
         more_s, more_u = solution.open_loop(states[-1], min(N - len(inputs), solution.horizon))
         states += list(more_s[1:])
         inputs += list(more_u)
-    idx = np.array([system.index(s) for s in states[:N + 1]], dtype=np.intp)
-    x = system.coordinates[idx]
-    if system.rule == "inner":
-        u = _required_input(system.model["A"], system.model["Binv"], x[:-1], x[1:])
-    else:
-        u = system.input_points[np.asarray(inputs[:N], dtype=np.intp)]
-    return np.concatenate([x[1:].ravel(), u.ravel()])
+    return _plan_vector(system, states[:N + 1], inputs[:N])
+
+
+@dataclass(frozen=True)
+class RefinedOpenLoop:
+    """A local optimum of the continuous horizon-``N`` problem; see :func:`refine_open_loop`.
+
+    Attributes
+    ----------
+    value : float
+        ``J_N^w(x0, u)`` of the local optimum (eq. (costfct) with the discount's weights).
+    seed_value : float
+        The same cost of the seed (the grid plan moved to start at ``x0``, not
+        necessarily feasible).
+    states, inputs : ndarray, shape (N + 1, d), (N, d_u)
+    success : bool
+    message : str
+    max_violation : float
+    """
+
+    value: float
+    seed_value: float
+    states: np.ndarray = field(repr=False)
+    inputs: np.ndarray = field(repr=False)
+    success: bool
+    message: str
+    max_violation: float
+
+
+def _weights(discount, N: int) -> np.ndarray:
+    d = as_discount(discount)
+    return np.array([float(d.weight(N, k, Arithmetic(False))) for k in range(N)])
+
+
+def refine_open_loop(system: GriddedSystem, x0, plan, *, discount="linear", inputs=None, ftol: float = 1e-13,
+                     maxiter: int = 500) -> RefinedOpenLoop:
+    """Solve the continuous horizon-``N`` problem locally from a grid plan (SLSQP).
+
+    The problem is the one of :func:`refine_closed_loop` (``N = len(plan) - 1``),
+    from the continuous state ``x0``, seeded with the grid state path ``plan``.
+    Use it to compare basins: e.g. the grid's best plan that waits and its best
+    plan that leaves.
+
+    Parameters
+    ----------
+    system : GriddedSystem
+    x0 : array_like, shape (d,)
+    plan : sequence of state labels
+        ``N + 1`` grid states (the first is replaced by ``x0``).
+    discount : str or Discount
+    inputs : sequence of input labels, optional
+        Needed for input-grid systems (``N`` labels).
+    ftol, maxiter : float, int
+        SLSQP settings.
+
+    Returns
+    -------
+    RefinedOpenLoop
+
+    Raises
+    ------
+    TypeError, ValueError, ImportError
+        As :func:`refine_closed_loop`; a plan of fewer than two states.
+    """
+    minimize = _minimize()
+    _check_gridded(system)
+    plan = list(plan)
+    if len(plan) < 2:
+        raise ValueError(f"plan: expected at least two states (horizon >= 1), got {len(plan)}")
+    x = np.asarray(x0, dtype=float).ravel()
+    if x.shape != (system.grid.dim,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"x0={x0!r}: expected {system.grid.dim} finite coordinates")
+    N = len(plan) - 1
+    ocp = _ContinuousOCP(system, N, _weights(discount, N))
+    z0 = np.clip(_plan_vector(system, plan, inputs), ocp.lo, ocp.hi)
+    with _one_blas_thread():
+        _, res, viol, _ = ocp.local_solution(minimize, x, "plan", z0, ftol, maxiter)
+    xs, us = ocp.split(res.x)
+    return RefinedOpenLoop(value=float(res.fun), seed_value=ocp.objective(x, z0), states=np.vstack([x[None], xs]),
+                           inputs=us.copy(), success=bool(res.success), message=str(res.message), max_violation=viol)
 
 
 def _reference(system, x0, mean_cost):
@@ -518,7 +605,8 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
         Reference ``l*`` (and ``p*``) for the transient performance; default:
         :func:`refine_orbit` of the optimal grid orbit reachable from ``x0``.
     spread : int
-        Extra grid seeds from the horizons ``N +- spread`` (default 0).
+        Extra grid seeds from the horizons ``N +- spread`` (default 0);
+        horizons above ``solution.horizon`` are skipped.
     spread_steps : int, optional
         Use the ``spread`` seeds at the first ``spread_steps`` MPC steps only
         (default: at every step).
@@ -570,8 +658,7 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
     if x.shape != (system.grid.dim,) or not np.all(np.isfinite(x)):
         raise ValueError(f"x0={x0!r}: expected {system.grid.dim} finite coordinates")
     l_star, p_star = _reference(system, x, mean_cost)
-    weights = np.array([float(d.weight(N, k, Arithmetic(False))) for k in range(N)])
-    ocp = _ContinuousOCP(system, N, weights)
+    ocp = _ContinuousOCP(system, N, _weights(d, N))
     m = system.model
     spread_horizons = [n for n in range(max(1, N - spread), min(solution.horizon, N + spread) + 1) if n != N]
     states, inputs = [x.copy()], []

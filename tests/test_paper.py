@@ -8,9 +8,10 @@ import pytest
 from finite_empc import paper
 from finite_empc.cli import main
 
-EXPECTED = ["REPORT.md", "fig_motiv_exmp.csv", "optimal_period_length.csv", "ss.csv", "aap_tp.csv", "conv_speed.csv"]
+EXPECTED = ["REPORT.md", "fig_motiv_exmp.csv", "optimal_period_length.csv", "ss.csv", "aap_tp.csv", "conv_speed.csv",
+            "tp_aap_refined.csv", "ss_refined.csv"]
 PNGS = ["fig_motiv_exmp.png", "motivating_system.png", "optimal_period_length.png", "ss.png", "aap.png", "tp.png",
-        "conv_speed.png"]
+        "conv_speed.png", "tp_refined.png"]
 
 
 @pytest.fixture(scope="module")
@@ -46,6 +47,18 @@ def test_quick_run_oscillator_table_complete(quick_run):
     assert [int(r["N"]) for r in rows] == list(range(2, 51))
     # LDE-MPC reaches the optimal grid orbit for large horizons even on the coarse grid
     assert all(abs(float(r["linear_Jav_minus_lstar"])) < 1e-9 for r in rows if int(r["N"]) >= 40)
+
+
+def test_quick_run_refined_loops_match_the_paper(quick_run):
+    """Even on the coarse plain quick grid, the grid-seeded continuous loops give the paper's J^tr and J_av."""
+    with open(quick_run / "tp_aap_refined.csv") as f:
+        rows = {(r["scheme"], int(r["N"])): r for r in csv.DictReader(f)}
+    for key in (("linear", 15), ("linear", 18), ("linear", 24), ("pstep", 13)):
+        r = rows[key]
+        assert abs(float(r["Jtr_refined"]) - float(r["Jtr_paper"])) < 1e-6, key
+        assert abs(float(r["Jav_minus_lstar_refined"]) - float(r["Jav_paper"])) < 1e-8, key
+        assert float(r["max_violation"]) < 1e-9
+    assert "N = 9, undiscounted" in (quick_run / "REPORT.md").read_text()
 
 
 def test_without_matplotlib_data_only(tmp_path, monkeypatch):

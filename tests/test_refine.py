@@ -157,3 +157,23 @@ def test_bad_arguments_are_named(coarse):
     with pytest.raises(ValueError, match="mean_cost"):
         refine_closed_loop(s, x1, horizon=3, steps=4, solution=lin, mean_cost=float("nan"))
     assert refine_closed_loop(s, x1, horizon=3, steps=4, solution=lin, mean_cost=-0.2).optimal_period is None
+
+
+# ------------------------------------------------------------------ open loops
+def test_open_loop_matches_least_squares_and_checks_its_plan():
+    from finite_empc.refine import refine_open_loop
+
+    s = shift_system(list(np.linspace(0, 1, 11)), cost=lambda x, u: (u[:, 0] - x[:, 0]) ** 2 + (x[:, 0] - A_TARGET) ** 2)
+    N = 4
+    plan = [s.locate([v]) for v in (0.9, 0.7, 0.5, 0.4, 0.3)]
+    ol = refine_open_loop(s, [0.95], plan, discount="linear")
+    w = np.array([(N - k) / N for k in range(N)])
+    ref = lq_closed_loop(0.95, N, w, 1)  # its first step is the open loop's first input
+    assert ol.success and ol.max_violation < 1e-9
+    assert ol.states[0, 0] == 0.95 and ol.states[1, 0] == pytest.approx(ref[1], abs=1e-7)
+    x = ol.states[:, 0]
+    u = ol.inputs[:, 0]
+    assert ol.value == pytest.approx(float(np.dot(w, (u - x[:-1]) ** 2 + (x[:-1] - A_TARGET) ** 2)), abs=1e-12)
+    assert ol.value <= ol.seed_value
+    with pytest.raises(ValueError, match="at least two states"):
+        refine_open_loop(s, [0.95], plan[:1])
