@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .arithmetic import Arithmetic
+from .closed_loop import _resolve_solution
 from .discount import as_discount, check_horizon
 from .dp import Solution, solve
 from .grid import GriddedSystem, _required_input
@@ -639,8 +640,6 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
     >>> round(cl.transient_performance(25), 4)  # the paper's Fig. 'tp' value at N = 15: 1.4958
     1.4958
     """
-    from .closed_loop import _resolve_solution  # lazy: closed_loop is a sibling, not a dependency of grid users
-
     minimize = _minimize()
     _check_gridded(system)
     N = check_horizon(horizon)
