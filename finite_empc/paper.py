@@ -396,8 +396,8 @@ def _oscillator_figures(run: _Run):
     if extra_stay:
         run.diffs.append(f"Fig. 'aap': undiscounted MPC also stays at x0^1 for N in {extra_stay}, where the paper's "
                          "MPC leaves; at N = 9 the exact grid optimum waits by a margin of "
-                         f"{margin9:.1e} (the paper's continuous solver may have missed the global optimum there, "
-                         "or the margin is a grid effect: it shrinks with the spacing, see docs/grid.md).")
+                         f"{margin9:.1e} (it shrinks with the spacing; the refined check in the section 'Refined "
+                         "continuous closed loops' compares the two continuous local optima).")
     if lde_bad:
         run.diffs.append(f"Fig. 'aap': LDE-MPC misses the optimal grid orbit for N in {lde_bad}.")
     run.diffs.append("Fig. 'aap': where LDE-MPC and p*-step MPC reach the orbit, J_av - l* is exactly 0 on the grid; "
@@ -441,8 +441,10 @@ def _oscillator_figures(run: _Run):
         _refined_oscillator(run, s, sols, ref, oscillator_initial_states())
 
 
-#: Seeds of the refined closed loops: the grid plans of horizons N-6..N+6 (one period p* either side).
+#: Seeds of the refined closed loops: the grid plans of horizons N-6..N+6 (one period p* either side) ...
 REFINE_SPREAD = 6
+#: ... and of the multiples of p* = 6 (a plan of horizon k p*, continued, starts in another phase).
+REFINE_HORIZONS = range(6, 51, 6)
 #: Steps of each refined closed loop: J^tr needs T <= 30; J_av is estimated from the last 6 steps.
 REFINE_STEPS = 42
 #: A refined loop from x0^2 whose final states are within this distance of the optimal orbit "reaches" it.
@@ -478,7 +480,8 @@ def _refine_task(task):
     disc, apply, sol, spread_steps = w["setups"][key]
     ref = w["ref"]
     cl = refine_closed_loop(w["s"], w["x1"], horizon=N, steps=REFINE_STEPS, discount=disc, apply=apply,
-                            solution=sol, mean_cost=ref, spread=REFINE_SPREAD, spread_steps=spread_steps)
+                            solution=sol, mean_cost=ref, spread=REFINE_SPREAD, horizons=REFINE_HORIZONS,
+                            spread_steps=spread_steps)
     jav = cl.final_average_cost(6) - ref.mean_cost
     settle = abs(float(np.mean(cl.costs[-12:-6])) - ref.mean_cost - jav)
     return (cl.transient_performance(25, p=6), jav, settle, cl.solves, len(cl.reseeded), len(cl.failures),
@@ -551,7 +554,7 @@ def _refined_oscillator(run: _Run, s, sols, ref, starts):
     # Fig. 'ss' from x0^2: grid seeds, and grid plus shifted seeds (as a warm-started NLP solver would have)
     ss, ss_rows = {}, []
     if 27 in q["undiscounted"]:
-        for name, kw in (("grid seeds", dict(spread=REFINE_SPREAD, spread_steps=1)),
+        for name, kw in (("grid seeds", dict(spread=REFINE_SPREAD, horizons=REFINE_HORIZONS, spread_steps=1)),
                          ("grid + shifted seeds", dict(shift=True))):
             cl = refine_closed_loop(s, starts["x0^2"], horizon=27, steps=60, discount="undiscounted",
                                     solution=sols[0], mean_cost=ref, **kw)
@@ -598,8 +601,8 @@ def _refined_oscillator(run: _Run, s, sols, ref, starts):
         "## Refined continuous closed loops (Figs. 'tp', 'aap', 'ss')\n\n"
         "`finite_empc.refine.refine_closed_loop`: at every MPC step the continuous horizon-N problem is solved "
         "locally (SLSQP, multiple shooting) from the grid's optimal open loop of the nearest grid state and from "
-        f"the grid's plans of horizons N-{REFINE_SPREAD}..N+{REFINE_SPREAD} (at the first solve for the 1-step "
-        "schemes, at every solve for p*-step MPC); the lowest local optimum's first input(s) drive the continuous "
+        f"the grid's plans of horizons N-{REFINE_SPREAD}..N+{REFINE_SPREAD} and 6, 12, ..., 48 (at the first solve "
+        "for the 1-step schemes, at every solve for p*-step MPC); the lowest local optimum's first input(s) drive the continuous "
         f"state. {REFINE_STEPS} steps per loop, J^tr over T = 25..30 against the refined l* = {ref.mean_cost:.10f}; "
         f"J_av estimated from the last 6 steps (change from the 6 before: max "
         f"{max(r[5] for r in rows):.1e}). Time: {elapsed:.1f} s for {len(rows)} loops. Full table: "
@@ -608,16 +611,16 @@ def _refined_oscillator(run: _Run, s, sols, ref, starts):
         "|---|---|---|---|---|---|---|\n" + table + "\n\n"
         f"- LDE-MPC, N >= 15: max |J^tr - paper| = {lde_dev:.2e} (N = {lde_N}); target 0.03.\n"
         f"- J^tr off the paper by more than 1e-4: LDE {off('linear')}, p*-step {off('pstep')}, undiscounted "
-        f"{off('undiscounted')}. Each refined step keeps the lowest of several local optima, so where the "
-        "refined J^tr is lower than the paper's the paper's solver missed a better optimum at some step; where "
-        "it is higher, either the paper found an optimum our seeds missed or the better plan makes a worse "
-        "closed loop (the MPC cost is not the closed-loop cost).\n"
+        f"{off('undiscounted')}. Where two closed loops differ, at least one of the two solvers took a "
+        "local optimum that is not global at some step; J^tr cannot tell which (the MPC cost is not the "
+        "closed-loop cost). Each refined step keeps the lowest of its seeds' local optima.\n"
         f"- N = 9, undiscounted, at x0^1: the grid's best plan that waits refines to {plans['waits'].value:.6f}, "
         f"its best plan that leaves to {plans['leaves'].value:.6f} (margin {margin:+.2e}"
         + ("" if leaves else "; the leaving seed refines back to a plan that stays at x0^1")
         + "). "
-        + ("Waiting is the better local optimum of the continuous problem too, so the paper's MPC, which "
-           "leaves x0^1 at N = 9, used a worse local optimum there.\n" if leaves and margin > 1e-9 else
+        + ("Waiting is the better of the two continuous local optima: the paper's MPC, which leaves x0^1 at "
+           "N = 9, most likely used a worse local optimum there (unless a better leaving plan exists that the "
+           "grid's best leaving plan does not lead to).\n" if leaves and margin > 1e-9 else
            "Leaving is better in the continuous problem: waiting on the grid is a discretisation effect.\n"
            if leaves and margin < -1e-9 else "The grid seeds do not settle the question.\n")
         + ss_lines)

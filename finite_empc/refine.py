@@ -556,7 +556,7 @@ VIOLATION_LIMIT = 1e-6
 
 
 def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, discount="linear", apply: int = 1,
-                       solution: Solution | None = None, mean_cost=None, spread: int = 0,
+                       solution: Solution | None = None, mean_cost=None, spread: int = 0, horizons=(),
                        spread_steps: int | None = None, shift: bool = False, ftol: float = 1e-13, maxiter: int = 500) -> RefinedClosedLoop:
     """The MPC closed loop of the continuous system, each step solved locally from grid seeds.
 
@@ -572,9 +572,10 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
       the grid, the solver absorbs the offset);
     * with ``spread = s > 0``, also the grid's optimal open loops of horizons
       ``N - s .. N + s`` (cut to ``N`` steps, or continued by the optimal open
-      loop of the remaining length), duplicates dropped; at every MPC step, or
-      at the first ``spread_steps`` MPC steps only (where the closed loop
-      picks its basin; each seed costs one more local solve);
+      loop of the remaining length), and of the further ``horizons`` (e.g. the
+      multiples of ``p*``), duplicates dropped; at every MPC step, or at the
+      first ``spread_steps`` MPC steps only (where the closed loop picks its
+      basin; each seed costs one more local solve);
     * with ``shift=True``, also the previous step's solution shifted by
       ``apply`` steps (its last input repeated): what a warm-started
       continuous MPC solver would use.
@@ -608,9 +609,12 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
     spread : int
         Extra grid seeds from the horizons ``N +- spread`` (default 0);
         horizons above ``solution.horizon`` are skipped.
+    horizons : iterable of int
+        Further grid horizons whose optimal open loops seed the solves
+        (default none); horizons above ``solution.horizon`` are skipped.
     spread_steps : int, optional
-        Use the ``spread`` seeds at the first ``spread_steps`` MPC steps only
-        (default: at every step).
+        Use the ``spread`` and ``horizons`` seeds at the first
+        ``spread_steps`` MPC steps only (default: at every step).
     shift : bool
         Also seed with the shifted previous solution (default False).
     ftol, maxiter : float, int
@@ -627,7 +631,7 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
     TypeError
         If ``system`` is not a GriddedSystem or ``solution`` not a Solution.
     ValueError
-        Bad ``horizon``, ``steps``, ``apply``, ``spread``, ``x0`` or
+        Bad ``horizon``, ``steps``, ``apply``, ``spread``, ``horizons``, ``x0`` or
         ``solution``; or if no seed gives a solution within
         :data:`VIOLATION_LIMIT` of the constraints (the message names the step
         and the state).
@@ -651,15 +655,17 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
             raise ValueError(f"{name}={v!r}: expected an int >= 0")
     d = as_discount(discount)
-    # without a given solution, solve far enough for every spread seed; a given one must reach N
-    solution = _resolve_solution(system, N if solution is not None else N + spread, d, solution)
+    extra = sorted({check_horizon(n, "horizons item") for n in horizons})
+    # without a given solution, solve far enough for every seed; a given one must reach N
+    solution = _resolve_solution(system, N if solution is not None else max([N + spread] + extra), d, solution)
     x = np.asarray(x0, dtype=float).ravel()
     if x.shape != (system.grid.dim,) or not np.all(np.isfinite(x)):
         raise ValueError(f"x0={x0!r}: expected {system.grid.dim} finite coordinates")
     l_star, p_star = _reference(system, x, mean_cost)
     ocp = _ContinuousOCP(system, N, _weights(d, N))
     m = system.model
-    spread_horizons = [n for n in range(max(1, N - spread), min(solution.horizon, N + spread) + 1) if n != N]
+    spread_horizons = [n for n in sorted(set(range(max(1, N - spread), N + spread + 1)) | set(extra))
+                       if n != N and n <= solution.horizon]
     states, inputs = [x.copy()], []
     solves = iterations = 0
     failures, reseeded = [], []

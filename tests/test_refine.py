@@ -128,6 +128,21 @@ def test_spread_seeds_find_the_lower_basin(coarse, N):
     assert one.transient_performance(25) - PAPER_TP_LINEAR[N] > 0.03
 
 
+def test_period_horizon_seeds_recover_the_paper_for_p_step_mpc(coarse):
+    """6-step MPC, N = 19: the spread seeds (horizons 13..25) all refine to a first plan 0.0055 worse than
+    the one seeded by the grid's horizon-6 plan, which gives Fig. 'tp''s 1.4737065 (as at N = 13)."""
+    s, x1, ref, lin = coarse
+    und = solve(s, 25, "undiscounted")
+    kw = dict(horizon=19, steps=30, discount="undiscounted", apply=6, solution=und, mean_cost=ref, spread=6)
+    plain = refine_closed_loop(s, x1, **kw)
+    seeded = refine_closed_loop(s, x1, horizons=(6, 12, 99), **kw)  # 99 > solution.horizon: skipped
+    assert abs(seeded.transient_performance(25) - 1.4737065346) < 1e-6
+    assert plain.transient_performance(25) - 1.4737065346 > 5e-3
+    assert seeded.reseeded[0][:2] == (0, "grid horizon 6") and seeded.reseeded[0][2] > 5e-3
+    with pytest.raises(ValueError, match="horizons item"):
+        refine_closed_loop(s, x1, horizons=(0,), **kw)
+
+
 def test_shift_seed_and_p_step(coarse):
     s, x1, ref, lin = coarse
     cl = refine_closed_loop(s, x1, horizon=15, steps=30, solution=lin, mean_cost=ref, shift=True)
