@@ -119,7 +119,7 @@ def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h
     and ``D_2 = u_max/w0`` along ``x_2``; axis ``j`` uses the spacing
     ``D_j/k_j`` with ``k_j = round(D_j/spacing)`` (``x0^3 = 2 x0^2 - x0^1`` is
     then on the grid too). The default ``spacing=0.01`` gives spacings
-    ``(0.00977, 0.00955)``, a ``211 x 215`` grid, 42,487 states after pruning
+    ``(0.00977, 0.00955)``, a ``211 x 217`` grid, 42,487 states after pruning
     and 1.57e7 transitions (built in about 3 s, 0.8 GB peak; ``p*_grid = 6``,
     ``l*_grid = l*`` up to ``tol``). With ``orbit_points=False`` (the plain
     grid: ``207 x 211``, 40,566 states, 1.43e7 transitions) the optimal grid

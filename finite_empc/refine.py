@@ -66,9 +66,10 @@ def _one_blas_thread():
     """Context limiting BLAS to one thread during the local solves.
 
     SLSQP's subproblems are small dense solves; a multi-threaded OpenBLAS
-    makes them 10-100x slower when the cores are busy (measured: 0.01 s vs
-    0.5-3 s for the same 88-variable solve). threadpoolctl (in the ``refine``
-    extra) sets the limit at run time; without it the solves run unchanged.
+    makes them slower, much slower when the other cores are busy
+    (``benchmarks/bench_refine.py``: 1.7x idle, 5.2x with the second core
+    busy). threadpoolctl (in the ``refine`` extra) sets the limit at run time;
+    without it the solves run unchanged.
     """
     try:
         from threadpoolctl import threadpool_limits
