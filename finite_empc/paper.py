@@ -690,6 +690,7 @@ def _fig_conv_speed(run: _Run):
     und = solve(s, max(NU), "undiscounted")
     el = [float(closed_loop(s, x0, horizon=N, discount="linear", steps=400, solution=lin, mean_cost=lstar)
                 .excess_average_cost) for N in NL]
+    lin_small = solve(s, GROWTH_REFINE_MAX_N, "linear")
     eu = [float(closed_loop(s, x0, horizon=N, discount="undiscounted", steps=400, solution=und, mean_cost=lstar)
                 .excess_average_cost) for N in NU]
     del lin
@@ -716,6 +717,7 @@ def _fig_conv_speed(run: _Run):
     run.diffs.append(f"Fig. 'conv_speed': our J_av - l* is {min(ratios):.2f}..{max(ratios):.2f} times the paper's "
                      f"for LDE-MPC and {min(ratios_u):.2f}..{max(ratios_u):.2f} times for undiscounted MPC (grid "
                      f"resolution; slope {sl:.3f} against the paper's {psl:.3f}).")
+    refined = _refined_growth(run, s, lin_small, und, lstar, pl, pu)
     run.sections.append(
         "## Fig. 'conv_speed' (economic growth)\n\n"
         f"Grid: graded around x_s = {xs:.6f} (first step {first_step}, ratio {ratio}), {s.n_states} states, "
@@ -726,7 +728,47 @@ def _fig_conv_speed(run: _Run):
         f"- undiscounted MPC: exponential decay; ratio ours/paper between {min(ratios_u):.2f} and {max(ratios_u):.2f} "
         "for N = 1..15.\n\n"
         "| N | LDE J_av - l* | paper |\n|---|---|---|\n" + sel + "\n\n"
-        "| N | undiscounted J_av - l* | paper |\n|---|---|---|\n" + selu + "\n")
+        "| N | undiscounted J_av - l* | paper |\n|---|---|---|\n" + selu + "\n" + refined)
+
+
+#: Refined growth loops: LDE-MPC for the paper's N up to this (the dense SLSQP costs about 8 s per loop
+#: at N = 54 and 44 s at N = 92, where 60 steps no longer settle to 1e-7).
+GROWTH_REFINE_MAX_N = 27
+#: Undiscounted refined loops only while J_av - l* is far above the local solver's accuracy (about 1e-11).
+GROWTH_REFINE_MAX_N_UNDISCOUNTED = 6
+
+
+def _refined_growth(run: _Run, s, lin, und, lstar, pl, pu) -> str:
+    """Fig. 'conv_speed' from continuous closed loops seeded by the grid (for small N); a report paragraph."""
+    try:
+        import scipy  # noqa: F401  (the local solves need it)
+    except ImportError:  # pragma: no cover - scipy is in the refine and test extras
+        return "\nRefined growth loops skipped (scipy missing).\n"
+    from .refine import refine_closed_loop
+
+    t = time.perf_counter()
+    rows = []
+    for disc, sol, P, top in (("linear", lin, pl, GROWTH_REFINE_MAX_N),
+                              ("undiscounted", und, pu, GROWTH_REFINE_MAX_N_UNDISCOUNTED)):
+        for N in sorted(n for n in P if n <= top):
+            cl = refine_closed_loop(s, [1.0], horizon=N, steps=60, discount=disc, solution=sol, mean_cost=lstar)
+            e, change = float(cl.costs[-1] - lstar), float(abs(cl.costs[-1] - cl.costs[-2]))
+            rows.append((disc, N, e, P[N], e / P[N], change, len(cl.failures), cl.max_violation))
+    run.write_csv("conv_speed_refined.csv", ["series", "N", "Jav_minus_lstar_refined", "paper", "ratio",
+                                            "last_step_change", "solver_failures", "max_violation"], rows)
+    rl = [r[4] for r in rows if r[0] == "linear"]
+    ru = [r[4] for r in rows if r[0] == "undiscounted"]
+    run.diffs.append(f"Fig. 'conv_speed' with refined continuous closed loops (N <= {GROWTH_REFINE_MAX_N} LDE, "
+                     f"<= {GROWTH_REFINE_MAX_N_UNDISCOUNTED} undiscounted): ratio ours/paper {min(rl):.6f}..{max(rl):.6f} "
+                     f"(LDE) and {min(ru):.6f}..{max(ru):.6f} (undiscounted): the grid's ratios (previous item) are its "
+                     "discretisation error.")
+    return ("\nRefined continuous closed loops (`refine_closed_loop` seeded by this grid, 60 steps, J_av - l* "
+            f"from the last stage cost, {time.perf_counter() - t:.1f} s; `conv_speed_refined.csv`): LDE-MPC for "
+            f"the paper's N <= {GROWTH_REFINE_MAX_N}: ratio ours/paper {min(rl):.6f}..{max(rl):.6f}; undiscounted "
+            f"for N <= {GROWTH_REFINE_MAX_N_UNDISCOUNTED}: {min(ru):.6f}..{max(ru):.6f}; largest change over the "
+            f"last step {max(r[5] for r in rows):.1e}. Larger N stay grid-only: at N = 54 a loop takes about 8 s, "
+            "at N = 92 44 s and 60 steps no longer settle to 1e-7; undiscounted values below 1e-9 are "
+            "under the local solver's accuracy (about 1e-11 absolute).\n")
 
 
 FIGURES = [_fig_motiv_exmp, _fig_optimal_period_length, _oscillator_figures, _fig_conv_speed, _grid_convergence]

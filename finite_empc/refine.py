@@ -365,7 +365,7 @@ class _ContinuousOCP:
 
     def __init__(self, system: GriddedSystem, horizon: int, weights: np.ndarray):
         m = system.model
-        self.f, self.cost = m["f"], m["cost"]
+        self.f, self.cost, self.admissible = m["f"], m["cost"], m.get("admissible")
         self.N, self.w = horizon, weights
         self.d = system.grid.dim
         self.du = len(m["input_lo"])
@@ -392,7 +392,7 @@ class _ContinuousOCP:
         gx, gu = _row_jacobian(self.cost, xk, uk)
         gx = gx[:, 0, :] * self.w[:, None]
         gu = gu[:, 0, :] * self.w[:, None]
-        gx[0] = 0.0                                       # x_0 is fixed; the unknown x_k enters row k
+        # row k holds x_k: x_0 is fixed (row 0 dropped), the unknown x_N enters no stage cost
         return np.concatenate([np.vstack([gx[1:], np.zeros((1, self.d))]).ravel(), gu.ravel()])
 
     def residual(self, x0, z):
@@ -415,6 +415,10 @@ class _ContinuousOCP:
         return J
 
     def violation(self, x0, z) -> float:
+        """Largest violation of the dynamics and the boxes; infinite if ``admissible`` rejects a pair."""
+        xk, uk, _ = self.rows(x0, z)
+        if self.admissible is not None and not np.all(self.admissible(xk, uk)):
+            return np.inf
         return max(float(np.max(np.abs(self.residual(x0, z)))), _box_violation(z, self.lo, self.hi))
 
     def local_solution(self, minimize, x0, name, z0, ftol, maxiter):

@@ -9,7 +9,7 @@ from finite_empc import paper
 from finite_empc.cli import main
 
 EXPECTED = ["REPORT.md", "fig_motiv_exmp.csv", "optimal_period_length.csv", "ss.csv", "aap_tp.csv", "conv_speed.csv",
-            "tp_aap_refined.csv", "ss_refined.csv"]
+            "tp_aap_refined.csv", "ss_refined.csv", "conv_speed_refined.csv"]
 PNGS = ["fig_motiv_exmp.png", "motivating_system.png", "optimal_period_length.png", "ss.png", "aap.png", "tp.png",
         "conv_speed.png", "tp_refined.png"]
 
@@ -59,6 +59,10 @@ def test_quick_run_refined_loops_match_the_paper(quick_run):
         assert abs(float(r["Jav_minus_lstar_refined"]) - float(r["Jav_paper"])) < 1e-8, key
         assert float(r["max_violation"]) < 1e-9
     assert "N = 9, undiscounted" in (quick_run / "REPORT.md").read_text()
+    with open(quick_run / "conv_speed_refined.csv") as f:
+        growth = list(csv.DictReader(f))
+    assert {r["series"] for r in growth} == {"linear", "undiscounted"}
+    assert all(abs(float(r["ratio"]) - 1) < 1e-4 for r in growth)  # the grid alone: 0.6..1.3 on this grid
 
 
 def test_without_matplotlib_data_only(tmp_path, monkeypatch):

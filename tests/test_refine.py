@@ -192,3 +192,20 @@ def test_open_loop_matches_least_squares_and_checks_its_plan():
     assert ol.value <= ol.seed_value
     with pytest.raises(ValueError, match="at least two states"):
         refine_open_loop(s, [0.95], plan[:1])
+
+
+def test_growth_model_loop_gives_the_papers_average_cost():
+    """Economic growth, LDE-MPC N = 5 from x0 = 1: the refined loop settles at a steady state whose cost
+    exceeds l* by Fig. 'conv_speed''s 2.0984331e-2 (a coarse grid alone is several % off)."""
+    import math
+
+    from finite_empc.models import GROWTH_STEADY_STATE, economic_growth
+
+    s = economic_growth(1e-6, 1.2)
+    xs = GROWTH_STEADY_STATE
+    lstar = -math.log(5 * xs**0.34 - xs)
+    cl = refine_closed_loop(s, [1.0], horizon=5, steps=40, mean_cost=lstar)
+    assert cl.optimal_period is None
+    assert cl.final_average_cost(1) - lstar == pytest.approx(0.0209843310438171, rel=1e-6)  # the paper
+    assert abs(cl.costs[-1] - cl.costs[-2]) < 1e-9
+    assert np.all(5 * cl.states[:-1, 0] ** 0.34 - cl.inputs[:, 0] > 0)  # admissible pairs only
