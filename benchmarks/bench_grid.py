@@ -30,7 +30,7 @@ from finite_empc.dp import bellman_step, solve
 from finite_empc.refine import axis_points, refine_orbit
 from finite_empc.models import GROWTH_STEADY_STATE, economic_growth, harmonic_oscillator, oscillator_initial_states
 from finite_empc.orbits import optimal_orbit
-from finite_empc.paper import paper_series
+from finite_empc.paper import paper_series, wait_or_leave
 
 PAPER_LSTAR = -0.205615697834115
 # the paper's numbers, as copied from its figure files into finite_empc/paper_data/
@@ -137,13 +137,9 @@ def oscillator_study(spacing, *, aligned=False, table=False, report_stay=True):
     # the paper's N = 9 undiscounted result (it leaves x0^1) in the light of the exact grid optimum
     i1 = x0["x0^1"]
     for N in (9, 14):
-        a, c, prev = sols[0].stage(N, 0)
-        lo, hi = s.indptr[i1], s.indptr[i1 + 1]
-        cand = a * s.costs[lo:hi] + c * prev[s.heads[lo:hi]]
-        self_loop = s.heads[lo:hi] == i1
-        stay, leave = cand[self_loop].min(), cand[~self_loop].min()
+        margin = wait_or_leave(s, sols[0], i1, N)[0]
         print(f"N = {N} undiscounted at x0^1: best plan starting with 'wait' beats the best plan that leaves now by "
-              f"{leave - stay:+.3e} (J_{N}^1 units; > 0: waiting is the exact grid optimum)")
+              f"{margin:+.3e} (J_{N}^1 units; > 0: waiting is the exact grid optimum)")
     return dict(spacing=max(s.spacing), states=s.n_states, transitions=s.n_transitions, lstar_grid=lstar_grid,
                 period=period, refined=ref.mean_cost, stays=stays, lde_bad=bad, tr_dev=max(dev), total=total)
 

@@ -50,6 +50,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from .arithmetic import Arithmetic
 from .discount import as_discount, check_horizon
 from .dp import Solution, solve
 from .orbits import optimal_orbit
@@ -250,9 +251,7 @@ class ClosedLoop:
 
 # ------------------------------------------------------------------ helpers
 def _output(exact: bool, value):
-    if exact:
-        return value if isinstance(value, float) else Fraction(value)
-    return float(value)
+    return Arithmetic(exact).output(value)
 
 
 def _mean(exact: bool, values):
@@ -420,11 +419,7 @@ def _mean_cycles(system: FiniteSystem, nodes, src, dst, cmin, cmax, p: int) -> S
     exact = system.exact
 
     def build(values):
-        if exact:
-            cost = np.empty(len(values), dtype=object)
-            cost[:] = list(values)
-        else:
-            cost = np.asarray(values, dtype=np.float64)
+        cost = system.arithmetic.array(values)
         return FiniteSystem.from_arrays(np.asarray(src, dtype=np.intp), np.asarray(dst, dtype=np.intp), cost,
                                         n_states=len(nodes), exact=exact, atol=system.arithmetic.atol,
                                         rtol=system.arithmetic.rtol)
@@ -432,11 +427,8 @@ def _mean_cycles(system: FiniteSystem, nodes, src, dst, cmin, cmax, p: int) -> S
     lo = optimal_orbit(build(cmin))
     hi = optimal_orbit(build([-c for c in cmax]))
     labels = system.states
-    best, worst = lo.mean_cost, -hi.mean_cost
-    if exact:
-        best, worst = Fraction(best) / p, Fraction(worst) / p
-    else:
-        best, worst = float(best) / p, float(worst) / p
+    out = system.arithmetic.output
+    best, worst = out(lo.mean_cost) / p, -out(hi.mean_cost) / p
     return SelectionBounds(best, worst, tuple(labels[nodes[s]] for s in lo.states),
                            tuple(labels[nodes[s]] for s in hi.states), len(nodes))
 
@@ -756,8 +748,7 @@ def horizon_sweep(system: FiniteSystem, x0, horizons, schemes=PAPER_SCHEMES, *, 
         if key not in oracles:
             sol = next((s for s in reuse if s.discount == d and s.discount.func is d.func and s.horizon >= n_max), None)
             oracles[key] = _Oracle(_resolve_solution(system, n_max, d, sol))
-    exact = system.exact
-    num = object if exact else np.float64
+    num = system.arithmetic.dtype
     names = ["scheme", "discount", "apply", "horizon", "status", "average_cost", "excess", "transient",
              "transient_length", "period"]
     types = ["U32", "U32", np.int64, np.int64, "U16", num, num, num, np.int64, np.int64]

@@ -231,7 +231,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
         iterations += 1
         gw = weighted(m)
         eta, x, policy, _ = _howard(gw)
-        v = int(np.argmin(eta)) if not arith.exact else min(range(g.n), key=lambda i: (eta[i], i))
+        v = int(np.argmin(eta))  # the first least mean, in both modes (argmin compares Fractions too)
         mean = eta[v]
         if not (mean < 0 if arith.exact else mean < -(arith.atol + arith.rtol * abs(float(m))
                                                         + HOWARD_RTOL * gw.cost_scale())):
@@ -271,7 +271,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
             if not len(rows):
                 continue
             e = order[_segments(ptr, rows)]
-            off_e = np.where(on_orbit[e], 0, 1).astype(object if arith.exact else np.float64)
+            off_e = np.where(on_orbit[e], 0, 1).astype(arith.dtype)
             val = lam[system.tails[e]] + (system.costs[e] - lstar) - m * off_e
             lens = ptr[rows + 1] - ptr[rows]
             lam[rows] = np.minimum.reduceat(val, np.cumsum(lens) - lens)

@@ -243,24 +243,41 @@ class Solution:
         out[ok] = pos[j[ok]]
         return out
 
-    def optimal_positions(self, i: int, n: int, k: int = 0) -> np.ndarray:
-        """CSR positions of all optimal moves of the state with index ``i`` at step ``k`` of horizon ``n``.
+    def row_candidates(self, i: int, n: int, k: int = 0):
+        """The decision values ``a l(x, u) + c prev(f(x, u))`` of every move of state index ``i``.
 
-        In row order (so ``[0]`` is the first-listed one); empty if no move is
-        feasible. The same arithmetic as :meth:`optimal_mask`, on one row:
-        the cheap per-state query that closed loops use.
+        At step ``k`` of horizon ``n`` (:meth:`stage`), in the renormalised
+        units of the recursion (for the linear discount ``n V_n`` minus the
+        offset); ``inf`` for a move into an infeasible state.
+
+        Returns
+        -------
+        positions : ndarray of int
+            The row's CSR positions ``indptr[i]..indptr[i+1]-1``.
+        values : ndarray
+            One candidate value per position (float64 or object).
         """
         a, c, prev = self.stage(n, k)
         system = self.system
         lo, hi = int(system.indptr[i]), int(system.indptr[i + 1])
-        if lo == hi:
-            return np.empty(0, dtype=np.intp)
         nxt = np.take(prev, system.heads[lo:hi])
         if c != 1:
             nxt = nxt * c
-        cand = _relax(np.arange(hi - lo), system.costs[lo:hi], a, nxt)
+        return np.arange(lo, hi), _relax(np.arange(hi - lo), system.costs[lo:hi], a, nxt)
+
+    def optimal_positions(self, i: int, n: int, k: int = 0) -> np.ndarray:
+        """CSR positions of all optimal moves of the state with index ``i`` at step ``k`` of horizon ``n``.
+
+        In row order (so ``[0]`` is the first-listed one); empty if no move is
+        feasible. The same arithmetic as :meth:`optimal_mask`, on one row
+        (:meth:`row_candidates`): the cheap per-state query that closed loops use.
+        """
+        positions, cand = self.row_candidates(i, n, k)
+        if len(positions) == 0:
+            return np.empty(0, dtype=np.intp)
         best = cand.min()
-        return lo + np.flatnonzero(system.arithmetic.is_tied(cand, np.repeat(np.asarray([best], dtype=cand.dtype), hi - lo)))
+        return positions[self.system.arithmetic.is_tied(cand, np.repeat(np.asarray([best], dtype=cand.dtype),
+                                                                          len(cand)))]
 
     def first_inputs(self, x, n: int) -> frozenset:
         """All optimal first inputs ``u_{n,x}(0)`` (empty if ``V_n(x)`` is infinite)."""

@@ -391,13 +391,31 @@ class GriddedSystem(FiniteSystem):
         y = self.coordinates[self.heads[pos]]
         return _required_input(self.model["A"], self.model["Binv"], x, y)
 
+    def path_inputs(self, states, inputs=None) -> np.ndarray:
+        """Continuous inputs along a path of state labels ``x_0..x_n``, shape ``(n, dim_u)``.
+
+        Inner rule: ``u_k = B^{-1}(x_{k+1} - A x_k)`` from consecutive states
+        (``inputs`` ignored); input-grid rule: the input-grid points of the
+        ``n`` input labels ``inputs`` (required).
+
+        Raises
+        ------
+        ValueError
+            An input-grid system without ``inputs``, or an unknown state.
+        """
+        idx = np.array([self.index(x) for x in states], dtype=np.intp)
+        if self.rule == "input grid":
+            if inputs is None:
+                raise ValueError("path_inputs: an input-grid system needs the path's input labels")
+            return self.input_points[np.asarray(list(inputs), dtype=np.intp)]
+        x = self.coordinates[idx]
+        return _required_input(self.model["A"], self.model["Binv"], x[:-1], x[1:])
+
     def input_between(self, x, y) -> np.ndarray:
         """Inner rule: the continuous input moving state ``x`` to state ``y`` (labels)."""
         if self.rule != "inner":
             raise ValueError("input_between needs an inner-rule system (x+ determines u)")
-        xs = self.coordinates[[self.index(x)]]
-        ys = self.coordinates[[self.index(y)]]
-        return _required_input(self.model["A"], self.model["Binv"], xs, ys)[0]
+        return self.path_inputs([x, y])[0]
 
 
 def _required_input(A, Binv, x, y):

@@ -458,15 +458,15 @@ def _evaluate(succ: np.ndarray, w: np.ndarray, arith: Arithmetic):
     P = sc.copy()
     P[anchors_loc] = anchors_loc
     W = wc - eta_c
-    W[anchors_loc] = arith.zeros(len(anchors_loc)) if arith.exact else 0.0
+    W[anchors_loc] = 0  # Python int 0 in an object array, 0.0 in a float one
     is_anchor = np.zeros(m, dtype=bool)
     is_anchor[anchors_loc] = True
     while not is_anchor[P].all():
         W = W + W[P]
         P = P[P]
     # the trees: doubling towards the cycle states (made absorbing)
-    eta = arith.zeros(n) if arith.exact else np.zeros(n)
-    x = arith.zeros(n) if arith.exact else np.zeros(n)
+    eta = arith.zeros(n)
+    x = arith.zeros(n)
     anchor = np.empty(n, dtype=np.intp)
     eta[cyc] = eta_c
     x[cyc] = W

@@ -38,7 +38,7 @@ import numpy as np
 from .dp import cost
 from .models import motivating_example
 
-__all__ = ["paper_table", "paper_series", "motivating_comparison", "MotivatingRow", "reproduce"]
+__all__ = ["paper_table", "paper_series", "paper_by_horizon", "motivating_comparison", "MotivatingRow", "wait_or_leave", "reproduce"]
 
 
 def paper_table(name: str) -> list[dict]:
@@ -62,6 +62,11 @@ def paper_series(name: str) -> dict:
         xs.append(row[keys[0]])
         ys.append(row[keys[1]])
     return out
+
+
+def paper_by_horizon(name: str) -> dict:
+    """The paper's numbers for a figure over the horizon: ``{series: {N: value}}`` (Figs. 'aap', 'tp', ...)."""
+    return {k: dict(zip(map(int, xs), ys)) for k, (xs, ys) in paper_series(name).items()}
 
 
 @dataclass(frozen=True)
@@ -271,6 +276,23 @@ def _fig_optimal_period_length(run: _Run):
         "discretisation error and shrinks with the spacing).\n")
 
 
+def wait_or_leave(system, solution, i: int, N: int):
+    """At state index ``i``, horizon ``N``, step 0: the best move that waits (self-loop) vs the best that leaves.
+
+    Returns ``(margin, wait_head, leave_head)``: ``margin`` = best leaving
+    candidate minus best waiting candidate (:meth:`Solution.row_candidates`
+    units; > 0 means waiting is the exact optimum), and the next-state indices
+    of the two best moves (``None`` where no such move exists).
+    """
+    positions, cand = solution.row_candidates(i, N)
+    heads = system.heads[positions]
+    best = {}
+    for name, mask in (("wait", heads == i), ("leave", heads != i)):
+        best[name] = (float(cand[mask].min()), int(heads[mask][np.argmin(cand[mask])])) if mask.any() else None
+    margin = best["leave"][0] - best["wait"][0] if best["wait"] and best["leave"] else float("nan")
+    return margin, *(best[k][1] if best[k] else None for k in ("wait", "leave"))
+
+
 def _oscillator_figures(run: _Run):
     from .closed_loop import closed_loop, horizon_sweep
     from .dp import solve
@@ -334,6 +356,7 @@ def _oscillator_figures(run: _Run):
     names = {"undiscounted": "undiscounted", "linear": "linear", "pstep": "pstep"}
     aap = paper_series("aap")
     tp = paper_series("tp")
+    aap_by, tp_by = paper_by_horizon("aap"), paper_by_horizon("tp")
     table = {}
     for r in tab:
         table[(str(r["scheme"]), int(r["horizon"]))] = r
@@ -342,8 +365,8 @@ def _oscillator_figures(run: _Run):
         row = [N]
         for key in names:
             r = table[(key, N)]
-            pa = dict(zip(map(int, aap[key][0]), aap[key][1])).get(N)
-            pt = dict(zip(map(int, tp[key][0]), tp[key][1])).get(N)
+            pa = aap_by[key].get(N)
+            pt = tp_by[key].get(N)
             row += [float(r["excess"]), pa, float(r["transient"]), pt]
         out_rows.append(row)
     header = ["N"] + [f"{k}_{q_}" for k in names for q_ in ("Jav_minus_lstar", "Jav_paper", "Jtr", "Jtr_paper")]
@@ -369,25 +392,20 @@ def _oscillator_figures(run: _Run):
     lde_opt = [N for N in range(2, 51) if abs(ex("linear", N)) <= 1e-9]
     lde_bad = [N for N in range(15, 51) if N not in lde_opt]
     pst_opt = [N for N in range(6, 51) if abs(ex("pstep", N)) <= 1e-9]
-    tpl = dict(zip(map(int, tp["linear"][0]), tp["linear"][1]))
+    tpl = tp_by["linear"]
     dev = {N: abs(tr("linear", N) - tpl[N]) for N in range(15, 51)}
     worst_N = max(dev, key=dev.get)
     best_tr = [N for N in range(14, 51) if tr("linear", N) <= min(tr("undiscounted", N), tr("pstep", N)) + 1e-12]
     sel = (2, 3, 6, 9, 12, 15, 21, 27, 33, 45, 50)
     sel_rows = "\n".join(
-        f"| {N} | {_g(ex('undiscounted', N))} | {_g(dict(zip(map(int, aap['undiscounted'][0]), aap['undiscounted'][1])).get(N))} "
-        f"| {_g(ex('linear', N))} | {_g(dict(zip(map(int, aap['linear'][0]), aap['linear'][1])).get(N))} "
-        f"| {_g(ex('pstep', N))} | {_g(dict(zip(map(int, aap['pstep'][0]), aap['pstep'][1])).get(N))} "
-        f"| {tr('undiscounted', N):.4f} | {_g(dict(zip(map(int, tp['undiscounted'][0]), tp['undiscounted'][1])).get(N))} "
+        f"| {N} | {_g(ex('undiscounted', N))} | {_g(aap_by['undiscounted'].get(N))} "
+        f"| {_g(ex('linear', N))} | {_g(aap_by['linear'].get(N))} "
+        f"| {_g(ex('pstep', N))} | {_g(aap_by['pstep'].get(N))} "
+        f"| {tr('undiscounted', N):.4f} | {_g(tp_by['undiscounted'].get(N))} "
         f"| {tr('linear', N):.4f} | {_g(tpl.get(N))} "
-        f"| {tr('pstep', N):.4f} | {_g(dict(zip(map(int, tp['pstep'][0]), tp['pstep'][1])).get(N))} |" for N in sel)
+        f"| {tr('pstep', N):.4f} | {_g(tp_by['pstep'].get(N))} |" for N in sel)
     # the paper's N = 9 undiscounted result in the light of the exact grid optimum
-    a, c, prev = sols[0].stage(9, 0)
-    i1 = x0["x0^1"]
-    lo, hi = s.indptr[i1], s.indptr[i1 + 1]
-    cand = a * s.costs[lo:hi] + c * prev[s.heads[lo:hi]]
-    wait = s.heads[lo:hi] == i1
-    margin9 = float(cand[~wait].min() - cand[wait].min()) if wait.any() else float("nan")
+    margin9 = wait_or_leave(s, sols[0], x0["x0^1"], 9)[0]
     for k, cl in loops.items():
         b = behaviour(cl)
         if (k == "x0^2" and "reaches" in b) or (k == "x0^3" and "reaches" not in b) or (k == "x0^1" and "stays" not in b):
@@ -495,7 +513,8 @@ def _refined_oscillator(run: _Run, s, sols, ref, starts):
     q = QUALITY[run.quality]["refine"]
     t0 = time.perf_counter()
     x1 = starts["x0^1"]
-    tp, aap = paper_series("tp"), paper_series("aap")
+    tp = paper_series("tp")
+    tp_by, aap_by = paper_by_horizon("tp"), paper_by_horizon("aap")
     # p-step MPC re-plans every 6 steps, so its few solves all get the spread seeds; the 1-step schemes
     # get them at the first solve, where the closed loop picks its basin (checked against seeds at every
     # step for N = 2..35 undiscounted and N = 2..19 linear, see docs/refine.md)
@@ -513,8 +532,8 @@ def _refined_oscillator(run: _Run, s, sols, ref, starts):
     for key in setups:
         for N in q[key]:
             jtr, jav, settle, solves, reseeded, failures, viol = out[(key, N)]
-            pt = dict(zip(map(int, tp[key][0]), tp[key][1])).get(N)
-            pa = dict(zip(map(int, aap[key][0]), aap[key][1])).get(N)
+            pt = tp_by[key].get(N)
+            pa = aap_by[key].get(N)
             res[(key, N)] = (jtr, pt, jav, pa)
             rows.append((key, N, jtr, pt, jav, settle, pa, solves, reseeded, failures, viol))
     run.write_csv("tp_aap_refined.csv", ["scheme", "N", "Jtr_refined", "Jtr_paper", "Jav_minus_lstar_refined",
@@ -540,13 +559,9 @@ def _refined_oscillator(run: _Run, s, sols, ref, starts):
     jav_paper = [v[3] for (k, N), v in res.items() if k in ("linear", "pstep") and N >= 15 and v[3] is not None]
     # the paper's N = 9 undiscounted result: the grid's best plan that waits at x0^1 vs its best plan that leaves
     i1 = s.locate(x1)
-    a, c, prev = sols[0].stage(9, 0)
-    lo, hi = s.indptr[i1], s.indptr[i1 + 1]
-    cand = a * s.costs[lo:hi] + c * prev[s.heads[lo:hi]]
-    wait = s.heads[lo:hi] == i1
+    _, wait_head, leave_head = wait_or_leave(s, sols[0], i1, 9)
     plans = {}
-    for name, mask in (("waits", wait), ("leaves", ~wait)):
-        h = int(s.heads[lo:hi][mask][np.argmin(cand[mask])])
+    for name, h in (("waits", wait_head), ("leaves", leave_head)):
         plans[name] = refine_open_loop(s, x1, [s.states[i1]] + list(sols[0].open_loop(s.states[h], 8)[0]),
                                        discount="undiscounted")
     margin = plans["leaves"].value - plans["waits"].value
@@ -636,7 +651,7 @@ def _grid_convergence(run: _Run):
     spacings = QUALITY[run.quality]["convergence"]
     if not spacings:
         return
-    tpl = dict(zip(map(int, paper_series("tp")["linear"][0]), paper_series("tp")["linear"][1]))
+    tpl = paper_by_horizon("tp")["linear"]
     lines = []
     for h in spacings:
         t = time.perf_counter()
@@ -694,8 +709,7 @@ def _fig_conv_speed(run: _Run):
     eu = [float(closed_loop(s, x0, horizon=N, discount="undiscounted", steps=400, solution=und, mean_cost=lstar)
                 .excess_average_cost) for N in NU]
     del lin
-    pl = dict(zip(map(int, paper["linear"][0]), paper["linear"][1]))
-    pu = dict(zip(map(int, paper["undiscounted"][0]), paper["undiscounted"][1]))
+    pl, pu = (paper_by_horizon("conv_speed")[k] for k in ("linear", "undiscounted"))
     rows = [("linear", N, e, pl.get(N)) for N, e in zip(NL, el)] + [("undiscounted", N, e, pu.get(N)) for N, e in zip(NU, eu)]
     run.write_csv("conv_speed.csv", ["series", "N", "Jav_minus_lstar", "paper"], rows)
 

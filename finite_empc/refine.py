@@ -36,10 +36,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .arithmetic import Arithmetic
+from .closed_loop import _reference as _closed_loop_reference
 from .closed_loop import _resolve_solution
 from .discount import as_discount, check_horizon
-from .dp import Solution, solve
-from .grid import GriddedSystem, _required_input
+from .dp import Solution
+from .grid import GriddedSystem
 from .orbits import optimal_orbit
 
 __all__ = ["Refinement", "refine_orbit", "axis_points", "RefinedOpenLoop", "refine_open_loop", "RefinedClosedLoop",
@@ -76,6 +77,13 @@ def _one_blas_thread():
     except ImportError:  # pragma: no cover - threadpoolctl comes with the refine and test extras
         return contextlib.nullcontext()
     return threadpool_limits(limits=1, user_api="blas")
+
+
+def _box_bounds(model: dict, n: int):
+    """SLSQP bounds of ``z = (n states, n inputs)`` from the model's boxes, and the same as ``lo``, ``hi`` arrays."""
+    lo = np.concatenate([np.tile(model["state_lo"], n), np.tile(model["input_lo"], n)]).astype(float)
+    hi = np.concatenate([np.tile(model["state_hi"], n), np.tile(model["input_hi"], n)]).astype(float)
+    return list(zip(lo, hi)), lo, hi
 
 
 def _check_gridded(system):
@@ -132,17 +140,11 @@ def _cycle_from(system, orbit):
     if len(idx) == 0:
         raise ValueError("orbit: expected at least one state")
     inputs = getattr(orbit, "inputs", None)
+    if system.rule == "input grid" and inputs is None:
+        raise ValueError("orbit: an input-grid system needs the orbit's inputs (an Orbit with .inputs)")
     x = system.coordinates[idx]
-    if system.rule == "inner":
-        y = system.coordinates[np.roll(idx, -1)]
-        u = _required_input(system.model["A"], system.model["Binv"], x, y)
-        grid_cost = float(np.mean(system.model["cost"](x, u)))
-    else:
-        if inputs is None:
-            raise ValueError("orbit: an input-grid system needs the orbit's inputs (an Orbit with .inputs)")
-        u = system.input_points[np.asarray(list(inputs)[:len(idx)], dtype=np.intp)]
-        grid_cost = float(np.mean(system.model["cost"](x, u)))
-    return x, u, grid_cost
+    u = system.path_inputs(states + states[:1], None if inputs is None else list(inputs)[:len(idx)])
+    return x, u, float(np.mean(system.model["cost"](x, u)))
 
 
 def refine_orbit(system: GriddedSystem, orbit=None, *, ftol: float = 1e-15, maxiter: int = 500) -> Refinement:
@@ -194,17 +196,13 @@ def refine_orbit(system: GriddedSystem, orbit=None, *, ftol: float = 1e-15, maxi
         x, u = split(z)
         return (np.roll(x, -1, axis=0) - f(x, u)).ravel()
 
-    bounds = [(lo, hi) for _ in range(p) for lo, hi in zip(m["state_lo"], m["state_hi"])]
-    bounds += [(lo, hi) for _ in range(p) for lo, hi in zip(m["input_lo"], m["input_hi"])]
+    bounds, lo, hi = _box_bounds(m, p)
     z0 = np.concatenate([x0.ravel(), np.clip(u0, m["input_lo"], m["input_hi"]).ravel()])
     with _one_blas_thread():
         res = minimize(objective, z0, method="SLSQP", bounds=bounds,
                        constraints=[{"type": "eq", "fun": dynamics}], options=dict(ftol=ftol, maxiter=maxiter))
     x, u = split(res.x)
-    viol = float(np.max(np.abs(dynamics(res.x)))) if p * d else 0.0
-    lo = np.concatenate([np.tile(m["state_lo"], p), np.tile(m["input_lo"], p)])
-    hi = np.concatenate([np.tile(m["state_hi"], p), np.tile(m["input_hi"], p)])
-    viol = max(viol, float(np.max(np.maximum(lo - res.x, 0))), float(np.max(np.maximum(res.x - hi, 0))))
+    viol = max(float(np.max(np.abs(dynamics(res.x)))) if p * d else 0.0, _box_violation(res.x, lo, hi))
     if m.get("admissible") is not None and not np.all(m["admissible"](x, u)):
         viol = max(viol, np.inf)
     mean = objective(res.x)
@@ -370,10 +368,8 @@ class _ContinuousOCP:
         self.d = system.grid.dim
         self.du = len(m["input_lo"])
         self.linear = (np.asarray(m["A"], float), np.asarray(m["B"], float)) if "A" in m else None
-        self.bounds = ([(lo, hi) for _ in range(horizon) for lo, hi in zip(m["state_lo"], m["state_hi"])]
-                       + [(lo, hi) for _ in range(horizon) for lo, hi in zip(m["input_lo"], m["input_hi"])])
-        self.lo = np.array([b[0] for b in self.bounds])
-        self.hi = np.array([b[1] for b in self.bounds])
+        self.bounds, self.lo, self.hi = _box_bounds(m, horizon)
+        self._J = None
 
     def split(self, z):
         N, d = self.N, self.d
@@ -429,8 +425,10 @@ class _ContinuousOCP:
 
     def solve(self, minimize, x0, z0, ftol, maxiter):
         z0 = np.clip(z0, self.lo, self.hi)
-        if self.linear is not None:  # constant Jacobian: build once per solve
-            J = self.jacobian(x0, z0)
+        if self.linear is not None:  # constant Jacobian: built once per problem
+            if self._J is None:
+                self._J = self.jacobian(x0, z0)
+            J = self._J
             jac = lambda z: J  # noqa: E731
         else:
             jac = lambda z: self.jacobian(x0, z)  # noqa: E731
@@ -441,15 +439,8 @@ class _ContinuousOCP:
 
 def _plan_vector(system: GriddedSystem, states, inputs=None) -> np.ndarray:
     """``z = (x_1..x_N, u_0..u_{N-1})`` of a grid state path (labels), inputs from the rule."""
-    idx = np.array([system.index(s) for s in states], dtype=np.intp)
-    x = system.coordinates[idx]
-    if system.rule == "inner":
-        u = _required_input(system.model["A"], system.model["Binv"], x[:-1], x[1:])
-    else:
-        if inputs is None:
-            raise ValueError("an input-grid system needs the plan's inputs")
-        u = system.input_points[np.asarray(list(inputs), dtype=np.intp)]
-    return np.concatenate([x[1:].ravel(), u.ravel()])
+    x = system.coordinates[[system.index(s) for s in states[1:]]]
+    return np.concatenate([x.ravel(), system.path_inputs(states, inputs).ravel()])
 
 
 def _grid_plan(system: GriddedSystem, solution: Solution, i: int, n: int, N: int) -> np.ndarray:
@@ -546,14 +537,33 @@ def _reference(system, x0, mean_cost):
     """``(l*, p*)`` from a number, a Refinement, an Orbit, or the refined optimal orbit reachable from ``x0``."""
     if mean_cost is None:
         mean_cost = refine_orbit(system, optimal_orbit(system, reachable_from=system.locate(x0)))
-    if isinstance(mean_cost, Refinement):
+    if isinstance(mean_cost, Refinement):  # its own period may be two laps: use the minimal one
         return float(mean_cost.mean_cost), int(mean_cost.minimal_period)
-    if hasattr(mean_cost, "mean_cost") and hasattr(mean_cost, "period"):
-        return float(mean_cost.mean_cost), int(mean_cost.period)
-    value = float(mean_cost)
-    if not np.isfinite(value):
-        raise ValueError(f"mean_cost={mean_cost!r}: expected a finite number, a Refinement or an Orbit")
-    return value, None
+    l_star, p_star = _closed_loop_reference(system, None, mean_cost)  # an Orbit or a number, checked there
+    return float(l_star), p_star
+
+
+def _seeds(system, solution, ocp, i, horizons, prev, apply) -> list:
+    """``(name, z0)``: the grid's plans of ``horizons`` (the first is ``N``) from state index ``i``, duplicates
+    dropped, then, if ``prev`` is given, the previous solution shifted by ``apply`` steps (last entries repeated)."""
+    seeds = []
+    for n in horizons:
+        z0 = _grid_plan(system, solution, i, n, ocp.N)
+        if not any(np.array_equal(z0, z) for _, z in seeds):
+            seeds.append((f"grid horizon {n}", z0))
+    if prev is not None:
+        xs, us = (np.vstack([v[apply:], np.repeat(v[-1:], apply, axis=0)]) for v in ocp.split(prev))
+        seeds.append(("shifted previous solution", np.concatenate([xs.ravel(), us.ravel()])))
+    return seeds
+
+
+def _lowest(results):
+    """The result of least value; a later seed must beat an earlier one by more than :data:`SEED_TIE`."""
+    best = results[0]
+    for r in results[1:]:
+        if r[3] < best[3] - SEED_TIE:
+            best = r
+    return best
 
 
 #: A chosen open-loop solution may violate the constraints by at most this much.
@@ -679,26 +689,13 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
     with _one_blas_thread():
         while len(inputs) < steps:
             t = len(inputs)
-            i = system.locate(x)
-            seeds = []
-            solve_index = t // apply
-            for n in [N] + (spread_horizons if spread_steps is None or solve_index < spread_steps else []):
-                z0 = _grid_plan(system, solution, i, n, N)
-                if not any(np.array_equal(z0, z) for _, z in seeds):
-                    seeds.append((f"grid horizon {n}", z0))
-            if shift and prev is not None:
-                xs, us = ocp.split(prev)
-                xs = np.vstack([xs[apply:], np.repeat(xs[-1:], apply, axis=0)])
-                us = np.vstack([us[apply:], np.repeat(us[-1:], apply, axis=0)])
-                seeds.append(("shifted previous solution", np.concatenate([xs.ravel(), us.ravel()])))
+            wide = spread_steps is None or t // apply < spread_steps
+            seeds = _seeds(system, solution, ocp, system.locate(x), [N] + (spread_horizons if wide else []),
+                           prev if shift else None, apply)
             results = [ocp.local_solution(minimize, x, name, z0, ftol, maxiter) for name, z0 in seeds]
             solves += len(results)
             iterations += sum(int(r[1].nit) for r in results)
-            best = results[0]
-            for r in results[1:]:
-                if r[3] < best[3] - SEED_TIE:
-                    best = r
-            name, res, viol, value = best
+            name, res, viol, value = best = _lowest(results)
             if not np.isfinite(value):
                 raise ValueError(f"step t={t}, state x={x.tolist()}: no seed gave a solution within {VIOLATION_LIMIT} of "
                                  f"the constraints (horizon {N}); the continuous problem may be infeasible there")
@@ -708,16 +705,15 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
                 failures.append((t, str(res.message)))
             worst = max(worst, viol)
             prev = res.x
-            _, us = ocp.split(res.x)
-            for k in range(min(apply, steps - t)):
-                u = np.clip(us[k], m["input_lo"], m["input_hi"])
+            for u in ocp.split(res.x)[1][:min(apply, steps - t)]:
+                u = np.clip(u, m["input_lo"], m["input_hi"])
                 inputs.append(u)
                 x = np.asarray(m["f"](x[None, :], u[None, :]), float).reshape(-1)
                 worst = max(worst, _box_violation(x, m["state_lo"], m["state_hi"]))
                 states.append(x.copy())
     X = np.array(states)
     U = np.array(inputs).reshape(len(inputs), len(m["input_lo"]))
-    costs = np.asarray(m["cost"](X[:-1], U), float).reshape(len(U)) if len(U) else np.zeros(0)
+    costs = np.asarray(m["cost"](X[:-1], U), float).reshape(len(U))
     return RefinedClosedLoop(horizon=N, discount=d.name, apply=apply, states=X, inputs=U, costs=costs,
                              l_star=l_star, optimal_period=p_star, solves=solves, iterations=iterations,
                              failures=tuple(failures), reseeded=tuple(reseeded), max_violation=worst)
