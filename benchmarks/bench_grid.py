@@ -84,7 +84,7 @@ def oscillator_study(spacing, *, aligned=False, table=False, report_stay=True):
     x0 = {k: s.locate(v) for k, v in oscillator_initial_states().items()}
     t = time.perf_counter()
     orbit = optimal_orbit(s, reachable_from=x0["x0^1"])
-    lstar_grid, period, cyc_states = orbit.mean_cost, orbit.period, list(orbit.states[:orbit.period])
+    lstar_grid, period, cyc_states = orbit.l_star, orbit.period, list(orbit.states[:orbit.period])
     what = "optimal grid orbit"
     t_orbit = time.perf_counter() - t
     xo = s.coordinates[cyc_states]
@@ -94,24 +94,24 @@ def oscillator_study(spacing, *, aligned=False, table=False, report_stay=True):
           f"farthest paper orbit point from the grid orbit: {dist:.4f} (spacing {max(s.spacing):.4f}); peak RSS {peak_gb():.2f} GB")
     t = time.perf_counter()
     ref = refine_orbit(s, orbit)
-    print(f"refined ({time.perf_counter() - t:.2f} s): l* = {ref.mean_cost:.10f}, minus paper {ref.mean_cost - PAPER_LSTAR:+.2e}, "
+    print(f"refined ({time.perf_counter() - t:.2f} s): l* = {ref.l_star:.10f}, minus paper {ref.l_star - PAPER_LSTAR:+.2e}, "
           f"gap l*_grid - l* = {ref.gap:.3e}, period {ref.period} (minimal {ref.minimal_period}), violation {ref.max_violation:.1e}")
     t = time.perf_counter()
     sols = (solve(s, 50, "undiscounted"), solve(s, 50, "linear"))
     t_solve = time.perf_counter() - t
     t = time.perf_counter()
     ref_cost = orbit
-    schemes = [("undiscounted", "undiscounted", 1), ("linear", "linear", 1), ("p*-step", "undiscounted", 6)]
-    tab = horizon_sweep(s, x0["x0^1"], range(2, 51), schemes, mean_cost=ref_cost, p=6, solutions=sols)
+    schemes = [("undiscounted", "undiscounted", 1), ("linear", "linear", 1), ("pstep", "undiscounted", 6)]
+    tab = horizon_sweep(s, x0["x0^1"], range(2, 51), schemes, l_star=ref_cost, p=6, solutions=sols)
     loops = {}
     for k in ("x0^1", "x0^2", "x0^3"):
         loops[k] = closed_loop(s, x0[k], horizon=27, discount="undiscounted", steps=60, solution=sols[0],
-                               mean_cost=ref_cost)
+                               l_star=ref_cost)
     t_sweep = time.perf_counter() - t
     total = time.perf_counter() - t_all
     print(f"study: two DP solves N=50 {t_solve:.1f} s, sweep of 3 schemes x 49 horizons + 3 closed loops {t_sweep:.1f} s; "
           f"WHOLE STUDY {total:.1f} s (target < 40 s), peak RSS {peak_gb():.2f} GB")
-    rows = {name: tab[tab["scheme"] == name] for name in ("undiscounted", "linear", "p*-step")}
+    rows = {name: tab[tab["scheme"] == name] for name in ("undiscounted", "linear", "pstep")}
     und, lin = rows["undiscounted"], rows["linear"]
     ex_u = dict(zip(und["horizon"].tolist(), und["excess"].tolist()))
     ex_l = dict(zip(lin["horizon"].tolist(), lin["excess"].tolist()))
@@ -129,7 +129,7 @@ def oscillator_study(spacing, *, aligned=False, table=False, report_stay=True):
               f"transient {cl.transient_length}, cycle {cyc if cl.period <= 6 else '...'}")
     if table:
         print("\n  N | J_av-l*: und (paper)        lin (paper)        p*-step (paper)   | J^tr: und (paper)   lin (paper)   p*-step (paper)")
-        pst = rows["p*-step"]
+        pst = rows["pstep"]
         for k, N in enumerate(range(2, 51)):
             print(f"{N:3d} | {fmt(und['excess'][k])} {fmt(AAP_U[k])}  {fmt(lin['excess'][k])} {fmt(AAP_L[k])}  "
                   f"{fmt(pst['excess'][k])} {fmt(AAP_P[k])} | {fmt(und['transient'][k], 7)} {fmt(TP_U[k], 7)}  "
@@ -141,7 +141,7 @@ def oscillator_study(spacing, *, aligned=False, table=False, report_stay=True):
         print(f"N = {N} undiscounted at x0^1: best plan starting with 'wait' beats the best plan that leaves now by "
               f"{margin:+.3e} (J_{N}^1 units; > 0: waiting is the exact grid optimum)")
     return dict(spacing=max(s.spacing), states=s.n_states, transitions=s.n_transitions, lstar_grid=lstar_grid,
-                period=period, refined=ref.mean_cost, stays=stays, lde_bad=bad, tr_dev=max(dev), total=total)
+                period=period, refined=ref.l_star, stays=stays, lde_bad=bad, tr_dev=max(dev), total=total)
 
 
 def growth_study(first_step=1e-9, ratio=1.06):
@@ -160,12 +160,12 @@ def growth_study(first_step=1e-9, ratio=1.06):
     print("    N |  LDE grid    paper   ratio |  undiscounted grid  paper  ratio")
     pts = []
     for N in sorted(set(CONV_L) | set(CONV_U)):
-        el = closed_loop(s, x0, horizon=N, discount="linear", steps=300, solution=lin, mean_cost=lstar).excess_average_cost
+        el = closed_loop(s, x0, horizon=N, discount="linear", steps=300, solution=lin, l_star=lstar).excess_average_cost
         pts.append((N, el))
         pl = CONV_L.get(N)
         line = f"{N:5d} | {el:9.3e} " + (f"{pl:9.3e} {el / pl:5.2f} |" if pl else "        -     - |")
         if N in CONV_U:
-            eu = closed_loop(s, x0, horizon=N, discount="undiscounted", steps=300, solution=und, mean_cost=lstar).excess_average_cost
+            eu = closed_loop(s, x0, horizon=N, discount="undiscounted", steps=300, solution=und, l_star=lstar).excess_average_cost
             line += f" {eu:9.3e} {CONV_U[N]:9.3e} {eu / CONV_U[N]:6.2f}"
         print(line)
     n = np.array([p[0] for p in pts if p[0] >= 10], dtype=float)

@@ -119,7 +119,7 @@ def peak():
 t = time.perf_counter(); s = harmonic_oscillator(spacing=0.0052, orbit_points=False); tb = time.perf_counter() - t; pb = peak()
 t = time.perf_counter(); o = optimal_orbit(s); to = time.perf_counter() - t
 print(f"{s.n_states} states, {s.n_transitions} transitions: build {tb:.1f} s, peak RSS after build {pb:.2f} GB;"
-      f" optimal_orbit {to:.1f} s ({o.iterations} iterations, l* = {o.mean_cost:.9f}, p* = {o.period}),"
+      f" optimal_orbit {to:.1f} s ({o.iterations} iterations, l* = {o.l_star:.9f}, p* = {o.period}),"
       f" peak RSS after optimal_orbit {peak():.2f} GB")
 """
 
@@ -133,13 +133,13 @@ def models(repeat: int):
     t, orb = best_of(lambda: optimal_orbit(s), repeat)
     td, _ = best_of(lambda: solve(s, 50), 1)
     print(f"harmonic_oscillator(spacing=0.01) ({s.n_states} states, {s.n_transitions} transitions): optimal_orbit"
-          f" {t:.2f} s ({orb.iterations} iterations, l* = {orb.mean_cost:.9f}, p* = {orb.period});"
+          f" {t:.2f} s ({orb.iterations} iterations, l* = {orb.l_star:.9f}, p* = {orb.period});"
           f" baseline dp.solve(N=50) {td:.2f} s; ratio {td / t:.1f}x", flush=True)
     s = economic_growth()
     t, orb = best_of(lambda: optimal_orbit(s), repeat)
     loops = s.costs[s.heads == s.tails]
     print(f"economic_growth() ({s.n_states} states, tie tolerance 0): optimal_orbit {t:.3f} s"
-          f" ({orb.iterations} iterations); l* - least self-loop cost = {orb.mean_cost - loops.min():.2e}",
+          f" ({orb.iterations} iterations); l* - least self-loop cost = {orb.l_star - loops.min():.2e}",
           flush=True)
     s = harmonic_oscillator(spacing=0.048, orbit_points=False)
     t, oc = best_of(lambda: orbit_costs(s, 100), 1)
@@ -186,11 +186,11 @@ def main(argv=None):
         line = f"{n:>9} {s.n_transitions:>12} {t:>9.3f} {orb.iterations:>6}"
         if n <= args.karp_max:
             tk, ok = best_of(lambda: optimal_orbit(s, method="karp"), 1)
-            assert abs(ok.mean_cost - orb.mean_cost) < 1e-9, (ok.mean_cost, orb.mean_cost)
+            assert abs(ok.l_star - orb.l_star) < 1e-9, (ok.l_star, orb.l_star)
             line += f" {tk:>9.3f} {tk / t:>11.1f}"
         else:
             line += f" {'skipped':>9} {'':>11}"
-        print(line + f"  {orb.mean_cost:.9f}, {orb.period}", flush=True)
+        print(line + f"  {orb.l_star:.9f}, {orb.period}", flush=True)
 
     print("\n== networkx baselines ==")
     for n in [int(float(x)) for x in args.bf_sizes.split(",") if x]:
@@ -198,21 +198,21 @@ def main(argv=None):
         G = to_digraph(s)
         tb, (mu, steps) = best_of(lambda: nx_bisection(G), 1)
         th, orb = best_of(lambda: optimal_orbit(s), repeat)
-        assert abs(mu - orb.mean_cost) < 1e-5, (mu, orb.mean_cost)
+        assert abs(mu - orb.l_star) < 1e-5, (mu, orb.l_star)
         print(f"Bellman-Ford bisection (networkx.negative_edge_cycle, {steps} steps to 1e-6), n={n}: {tb:.3f} s;"
               f" Howard {th:.4f} s (exact to float precision); ratio {tb / th:.0f}x", flush=True)
     s = random_system(12, d=3, seed=2)
     G = to_digraph(s)
     tc, (best, count) = best_of(lambda: nx_simple_cycles(G), repeat)
     th, orb = best_of(lambda: optimal_orbit(s), repeat)
-    assert abs(best - orb.mean_cost) < 1e-9
+    assert abs(best - orb.l_star) < 1e-9
     print(f"networkx.simple_cycles enumeration, n=12, out-degree 3 ({count} simple cycles): {tc:.4f} s;"
           f" Howard {th:.4f} s; ratio {tc / th:.1f}x")
     s = random_system(20, d=4, seed=3)
     G = to_digraph(s)
     tc, (best, count) = best_of(lambda: nx_simple_cycles(G), 1)
     th, orb = best_of(lambda: optimal_orbit(s), repeat)
-    assert abs(best - orb.mean_cost) < 1e-9
+    assert abs(best - orb.l_star) < 1e-9
     print(f"networkx.simple_cycles enumeration, n=20, out-degree 4 ({count} simple cycles): {tc:.3f} s;"
           f" Howard {th:.4f} s; ratio {tc / th:.0f}x")
 

@@ -40,7 +40,7 @@ def run_loops(s, x1, sol, ref, horizons, tp):
     out = []
     for N in horizons:
         t = time.perf_counter()
-        cl = refine.refine_closed_loop(s, x1, horizon=N, steps=42, solution=sol, mean_cost=ref, spread=6,
+        cl = refine.refine_closed_loop(s, x1, horizon=N, steps=42, solution=sol, l_star=ref, spread=6,
                                        horizons=range(6, 51, 6), spread_steps=1)
         out.append((N, time.perf_counter() - t, cl.solves, cl.iterations, cl.transient_performance(25), tp[N]))
     return out
@@ -55,7 +55,7 @@ def main(argv=None):
     ref = refine.refine_orbit(s, optimal_orbit(s, reachable_from=s.locate(x1)))
     sol = solve(s, max(args.horizons) + 6, "linear")
     tp = dict(zip(map(int, paper_series("tp")["linear"][0]), paper_series("tp")["linear"][1]))
-    print(f"{s}; refined l* = {ref.mean_cost:.10f}")
+    print(f"{s}; refined l* = {ref.l_star:.10f}")
 
     shipped = run_loops(s, x1, sol, ref, args.horizons, tp)
     limit = refine._one_blas_thread

@@ -17,8 +17,8 @@ system = harmonic_oscillator(spacing)
 x0 = system.locate(oscillator_initial_states()["x0^1"])
 orbit = optimal_orbit(system, reachable_from=x0)
 schemes = [("undiscounted", "undiscounted", 1), ("linear", "linear", 1), ("6-step", "undiscounted", 6)]
-table = horizon_sweep(system, x0, range(2, 51), schemes, mean_cost=orbit, p=6)
-print(f"{system}: l*_grid = {float(orbit.mean_cost):.6f}, p*_grid = {orbit.period}")
+table = horizon_sweep(system, x0, range(2, 51), schemes, l_star=orbit, p=6)
+print(f"{system}: l*_grid = {float(orbit.l_star):.6f}, p*_grid = {orbit.period}")
 print("  N " + "".join(f"{name + ' J_av-l*':>22}{'J^tr':>9}" for name, *_ in schemes))
 for N in range(2, 51):
     rows = [r for r in table if r["horizon"] == N]

@@ -20,11 +20,11 @@ lin, und = solve(system, N_max, "linear"), solve(system, 15, "undiscounted")
 Ns = sorted({int(round(n)) for n in np.geomspace(1, N_max, 25)})
 excess = []
 for N in Ns:
-    e = closed_loop(system, x0, horizon=N, discount="linear", steps=400, solution=lin, mean_cost=lstar)
+    e = closed_loop(system, x0, horizon=N, discount="linear", steps=400, solution=lin, l_star=lstar)
     excess.append(float(e.excess_average_cost))
     print(f"LDE-MPC       N = {N:6d}: J_av - l* = {excess[-1]:.3e}")
 for N in range(1, 16):
-    e = closed_loop(system, x0, horizon=N, discount="undiscounted", steps=400, solution=und, mean_cost=lstar)
+    e = closed_loop(system, x0, horizon=N, discount="undiscounted", steps=400, solution=und, l_star=lstar)
     print(f"undiscounted  N = {N:6d}: J_av - l* = {float(e.excess_average_cost):.3e}")
 big = [(n, e) for n, e in zip(Ns, excess) if n >= 10 and e > 0]
 slope = np.polyfit(np.log([n for n, _ in big]), np.log([e for _, e in big]), 1)[0]

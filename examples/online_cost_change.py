@@ -17,7 +17,7 @@ when the stage cost switches at time t = 12:
 
 "Reaches" means: the asymptotic average cost J_inf^av equals the new l*. All
 numbers are exact fractions; ``best``/``worst`` are the least and largest
-J_inf^av over every selection of optimal inputs (``tie_break="all"``).
+J_inf^av over every selection of optimal inputs (``ties="all"``).
 
 The system was found by the random search in :func:`search` (``--search SEED``
 reruns it): random graphs of 4..8 states with integer costs 0..20, keeping
@@ -68,9 +68,9 @@ def excess_table(before, after, horizons, t_switch=T_SWITCH):
             if p > N:
                 continue
             r = closed_loop(before, x0, horizon=N, discount=d, apply=p, steps=0, solution=sols[d][0],
-                            switch=(t_switch, after, sols[d][1]), mean_cost=new, tie_break="all")
-            table[name, N] = (r.excess_average_cost, r.selections.best - new.mean_cost,
-                              r.selections.worst - new.mean_cost)
+                            switch=(t_switch, after, sols[d][1]), l_star=new, ties="all")
+            table[name, N] = (r.excess_average_cost, r.selections.best - new.l_star,
+                              r.selections.worst - new.l_star)
     return old, new, table
 
 
@@ -109,8 +109,8 @@ def main():
     before, after = systems(transitions)
     horizons = range(1, args.horizons + 1)
     old, new, table = excess_table(before, after, horizons)
-    print(f"before the switch: p* = {old.period}, l* = {old.mean_cost}, orbit {old.states}")
-    print(f"after the switch (t = {T_SWITCH}): p* = {new.period}, l* = {new.mean_cost}, orbit {new.states}")
+    print(f"before the switch: p* = {old.period}, l* = {old.l_star}, orbit {old.states}")
+    print(f"after the switch (t = {T_SWITCH}): p* = {new.period}, l* = {new.l_star}, orbit {new.states}")
     names = [name for name, *_ in schemes(old.period, new.period)]
     print("\nJ_inf^av - l*_new after the switch: first-listed [best, worst] over all selections")
     print(f"{'N':>3} " + " ".join(f"{n:>24}" for n in names))
@@ -125,7 +125,7 @@ def main():
     print(f"\nclosed loops for N = {N} from x0 = {old.states[0]} (the switch at t = {T_SWITCH}):")
     for name, d, p in schemes(old.period, new.period):
         r = closed_loop(before, old.states[0], horizon=N, discount=d, apply=p, steps=T_SWITCH + 20,
-                        switch=(T_SWITCH, after), mean_cost=new)
+                        switch=(T_SWITCH, after), l_star=new)
         print(f"  {name:>22}: {' '.join(map(str, r.states))}   limit cycle {r.cycle.states}")
 
     def where(name, k, pred):

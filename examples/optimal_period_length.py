@@ -13,7 +13,7 @@ P = int(sys.argv[2]) if len(sys.argv) > 2 else 36
 system = harmonic_oscillator(spacing)
 print(system, "spacing", system.spacing)
 orbit = optimal_orbit(system)
-print(f"optimal grid orbit: p* = {orbit.period}, l*_grid = {float(orbit.mean_cost):.6f} (paper: p* = 6, l* = -0.2056157)")
+print(f"optimal grid orbit: p* = {orbit.period}, l*_grid = {float(orbit.l_star):.6f} (paper: p* = 6, l* = -0.2056157)")
 costs = orbit_costs(system, P)            # exact minimum over closed walks of each length p
 for p, c in zip(costs.periods, costs.mean_costs):
     print(f"p = {p:3d}: l^p = {float(c):+.6f}" + ("   <- multiple of 6" if p % 6 == 0 else ""))

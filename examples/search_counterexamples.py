@@ -67,7 +67,7 @@ def settles(report, p):
 
 def question_a(ex, H, opts):
     sol = solve(ex.system, H)
-    r = strong_turnpike_constant(sol, ex.orbit, 0.5, trajectories="all")
+    r = strong_turnpike_constant(sol, ex.orbit, 0.5, ties="all")
     per = r.per_horizon
     early = max(per[: H // 2])
     if per[-1] >= early + opts.growth:
@@ -77,8 +77,8 @@ def question_a(ex, H, opts):
 
 def question_b(ex, H, opts):
     p = ex.orbit.period
-    lin = settles(average_performance(solve(ex.system, H), ex.mean_cost), p)
-    und = settles(average_performance(solve(ex.system, H, "undiscounted"), ex.mean_cost), p)
+    lin = settles(average_performance(solve(ex.system, H), ex.l_star), p)
+    und = settles(average_performance(solve(ex.system, H, "undiscounted"), ex.l_star), p)
     if und is None:
         return None
     if (lin is None and H + 1 - und >= opts.gap) or (lin is not None and lin - und >= opts.gap):
@@ -153,7 +153,7 @@ def show(ex) -> str:
     rows = ",\n    ".join(repr(t) for t in ex.system.transitions)
     return (f"from fractions import Fraction\nfrom finite_empc import FiniteSystem\n"
             f"system = FiniteSystem.from_transitions([\n    {rows},\n], states={list(ex.system.states)!r})\n"
-            f"# planted orbit: states {ex.orbit.states}, inputs {ex.orbit.inputs}, l* = {ex.mean_cost!r}\n"
+            f"# planted orbit: states {ex.orbit.states}, inputs {ex.orbit.inputs}, l* = {ex.l_star!r}\n"
             f"storage = {ex.storage!r}")
 
 

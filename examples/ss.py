@@ -17,7 +17,7 @@ sol = solve(system, 27, "undiscounted")
 loops = {}
 for name, x0 in starts.items():
     loops[name] = loop = closed_loop(system, x0, horizon=27, discount="undiscounted", steps=60,
-                                     solution=sol, mean_cost=orbit)
+                                     solution=sol, l_star=orbit)
     print(f"from {name}: transient {loop.transient_length} steps, limit cycle of period {loop.period}, "
           f"J_av - l*_grid = {float(loop.excess_average_cost):.4g}")
 

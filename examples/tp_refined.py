@@ -23,9 +23,9 @@ ref = refine_orbit(system, optimal_orbit(system, reachable_from=system.locate(x1
 sol = solve(system, max(horizons) + 6, "linear")
 tp = dict(zip(*(list(map(int, paper_series("tp")["linear"][0])), paper_series("tp")["linear"][1])))
 aap = dict(zip(*(list(map(int, paper_series("aap")["linear"][0])), paper_series("aap")["linear"][1])))
-print(f"{system}; refined l* = {ref.mean_cost:.10f}")
+print(f"{system}; refined l* = {ref.l_star:.10f}")
 print(f"{'N':>3} {'J^tr':>12} {'paper':>12} {'J_av - l*':>12} {'paper':>12}")
 for N in horizons:
-    cl = refine_closed_loop(system, x1, horizon=N, steps=42, solution=sol, mean_cost=ref, spread=6, spread_steps=1)
+    cl = refine_closed_loop(system, x1, horizon=N, steps=42, solution=sol, l_star=ref, spread=6, spread_steps=1)
     print(f"{N:3d} {cl.transient_performance(25):12.7f} {tp.get(N, float('nan')):12.7f} "
-          f"{cl.final_average_cost() - ref.mean_cost:12.4e} {aap.get(N, float('nan')):12.4e}")
+          f"{cl.final_average_cost() - ref.l_star:12.4e} {aap.get(N, float('nan')):12.4e}")

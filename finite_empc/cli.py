@@ -171,13 +171,13 @@ def _orbit(args) -> int:
     system = _load(args)
     orbit = optimal_orbit(system)
     cert = storage_function(system, orbit)
-    data = {"mean_cost": _num(orbit.mean_cost), "period": orbit.period, "minimal": orbit.minimal,
+    data = {"l_star": _num(orbit.l_star), "period": orbit.period, "minimal": orbit.minimal,
             "unique": getattr(orbit, "unique", None),
             "states": [_label(s) for s in orbit.states], "inputs": [_label(u) for u in orbit.inputs],
             "margin": _num(cert.margin), "bar_lambda": _num(cert.bar_lambda),
             "storage": [{"state": _label(x), "value": _num(v)} for x, v in cert.storage.items()]}
     lines = [f"{system!r}",
-             f"optimal orbit: l* = {_show(orbit.mean_cost)}, p* = {orbit.period}, minimal: {orbit.minimal}",
+             f"optimal orbit: l* = {_show(orbit.l_star)}, p* = {orbit.period}, minimal: {orbit.minimal}",
              f"  states {list(orbit.states)}", f"  inputs {list(orbit.inputs)}",
              f"strict-dissipativity margin (largest over storage functions): {_show(cert.margin)}"
              + ("  -> strictly dissipative" if cert.margin > 0 else "  -> NOT strictly dissipative w.r.t. this orbit"),

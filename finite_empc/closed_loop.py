@@ -25,8 +25,8 @@ setup') exactly, independent of the number of simulated steps; ``J_T`` is
 known for every ``T``. The transient performance of Example 'Harmonic
 oscillator', point (iii), is ``J^tr = (1/p) sum_{T=T0}^{T0+p-1} (J_T - T l*)``.
 
-**Ties.** ``tie_break="first"`` follows the library's first-listed rule.
-``tie_break="all"`` also explores every selection of optimal inputs ("if
+**Ties.** ``ties="first"`` follows the library's first-listed rule.
+``ties="all"`` also explores every selection of optimal inputs ("if
 non-unique, any" after eq. (mpc_cl)): the best and worst asymptotic average
 cost any selection can produce from ``x0`` are the minimum and maximum mean
 cycle reachable from ``x0`` on the subgraph of optimal moves (for p-step MPC:
@@ -71,7 +71,7 @@ __all__ = [
 PAPER_SCHEMES = (
     ("undiscounted", "undiscounted", 1),  # mu_N^1
     ("linear", "linear", 1),  # mu_N^beta (LDE-MPC)
-    ("p*-step", "undiscounted", "p*"),  # nu_N of Mueller and Gruene (2016)
+    ("pstep", "undiscounted", "p*"),  # nu_N of Mueller and Gruene (2016)
 )
 
 
@@ -167,7 +167,7 @@ class ClosedLoop:
     optimal_period : int or None
         ``p*`` of the reference orbit (None when ``l*`` was given as a number).
     selections : SelectionBounds or None
-        With ``tie_break="all"``: best and worst ``J_inf^av`` over all selections.
+        With ``ties="all"``: best and worst ``J_inf^av`` over all selections.
     """
 
     horizon: int
@@ -198,7 +198,7 @@ class ClosedLoop:
 
     def _need_l_star(self):
         if self.l_star is None:
-            raise ValueError("l* is unknown for this closed loop; pass mean_cost= to closed_loop")
+            raise ValueError("l* is unknown for this closed loop; pass l_star= to closed_loop")
         return self.l_star
 
     def accumulated_cost(self, T: int):
@@ -242,7 +242,7 @@ class ClosedLoop:
         T0 = _check_count(T0, "T0")
         if p is None:
             if self.optimal_period is None:
-                raise ValueError("p is unknown: pass p= or give closed_loop an Orbit as mean_cost")
+                raise ValueError("p is unknown: pass p= or give closed_loop an Orbit as l_star")
             p = self.optimal_period
         p = check_horizon(p, "p")
         total = sum((self.transient_cost(T) for T in range(T0, T0 + p)), 0 if self._exact else 0.0)
@@ -428,7 +428,7 @@ def _mean_cycles(system: FiniteSystem, nodes, src, dst, cmin, cmax, p: int) -> S
     hi = optimal_orbit(build([-c for c in cmax]))
     labels = system.states
     out = system.arithmetic.output
-    best, worst = out(lo.mean_cost) / p, -out(hi.mean_cost) / p
+    best, worst = out(lo.l_star) / p, -out(hi.l_star) / p
     return SelectionBounds(best, worst, tuple(labels[nodes[s]] for s in lo.states),
                            tuple(labels[nodes[s]] for s in hi.states), len(nodes))
 
@@ -477,14 +477,14 @@ def _resolve_solution(system, horizon, discount, solution, what="solution"):
     return solution
 
 
-def _reference(system, x0, mean_cost):
+def _reference(system, x0, l_star):
     """``(l*, p*)`` from a number, an Orbit, or ``optimal_orbit(system, reachable_from=x0)``."""
-    if mean_cost is None:
+    if l_star is None:
         orbit = optimal_orbit(system, reachable_from=x0)
-        return system.arithmetic.output(orbit.mean_cost), int(orbit.period)
-    if hasattr(mean_cost, "mean_cost") and hasattr(mean_cost, "period"):
-        return system.arithmetic.output(mean_cost.mean_cost), int(mean_cost.period)
-    return system.arithmetic.output(system.arithmetic.number(mean_cost, f"mean_cost={mean_cost!r}")), None
+        return system.arithmetic.output(orbit.l_star), int(orbit.period)
+    if hasattr(l_star, "l_star") and hasattr(l_star, "period"):
+        return system.arithmetic.output(l_star.l_star), int(l_star.period)
+    return system.arithmetic.output(system.arithmetic.number(l_star, f"l_star={l_star!r}")), None
 
 
 def _as_switch(switch, system) -> CostSwitch:
@@ -508,7 +508,7 @@ def _as_switch(switch, system) -> CostSwitch:
 
 # ------------------------------------------------------------------ closed loop
 def closed_loop(system: FiniteSystem, x0, *, horizon: int, discount=None, steps: int, apply: int = 1,
-                tie_break: str = "first", solution: Solution | None = None, mean_cost=None,
+                ties: str = "first", solution: Solution | None = None, l_star=None,
                 switch=None) -> ClosedLoop:
     """Simulate an MPC scheme without terminal conditions and find its limit cycle exactly.
 
@@ -528,14 +528,14 @@ def closed_loop(system: FiniteSystem, x0, *, horizon: int, discount=None, steps:
     apply : int
         Inputs applied per solve: 1 (``mu_N``), or ``p <= horizon`` for p-step
         MPC (Müller and Grüne's ``nu_N`` is ``discount="undiscounted", apply=p*``).
-    tie_break : {"first", "all"}
+    ties : {"first", "all"}
         ``"first"``: the first-listed optimal input (always used for the
         trajectory). ``"all"``: in addition the best and worst ``J_inf^av`` of
         any selection of optimal inputs, in ``result.selections``.
     solution : Solution, optional
         A DP solution of ``system`` with horizon ``>= horizon`` (and ``discount``,
         if given) to reuse; otherwise :func:`~finite_empc.dp.solve` is called once.
-    mean_cost : number or Orbit, optional
+    l_star : number or Orbit, optional
         ``l*`` for the transient performance; an Orbit also gives ``p*``.
         Default ``optimal_orbit(system, reachable_from=x0)`` (with a switch: of
         the new system from the state at the switch time).
@@ -552,7 +552,7 @@ def closed_loop(system: FiniteSystem, x0, *, horizon: int, discount=None, steps:
     ------
     ValueError
         Unknown ``x0``, ``apply > horizon``, a ``solution`` of another system,
-        horizon or discount, an unknown ``tie_break``, a switch system with
+        horizon or discount, an unknown ``ties``, a switch system with
         other transitions, and infeasibility: no feasible input sequence of
         length ``N`` from a state reached at some time (both named).
     TypeError
@@ -570,7 +570,7 @@ def closed_loop(system: FiniteSystem, x0, *, horizon: int, discount=None, steps:
     ((-1, 0, 1, 0, 1, 0), Fraction(3, 4), 1, 2)
     >>> closed_loop(s, -1, horizon=3, discount="undiscounted", steps=3).states
     (-1, -1, -1, -1)
-    >>> r = closed_loop(s, -1, horizon=1, steps=2, tie_break="all")
+    >>> r = closed_loop(s, -1, horizon=1, steps=2, ties="all")
     >>> r.average_cost, r.selections.best, r.selections.worst
     (Fraction(1, 1), Fraction(3, 4), Fraction(1, 1))
     """
@@ -581,16 +581,16 @@ def closed_loop(system: FiniteSystem, x0, *, horizon: int, discount=None, steps:
     p = check_horizon(apply, "apply")
     if p > N:
         raise ValueError(f"apply={p} exceeds horizon={N}: p-step MPC applies at most N inputs of an open loop")
-    if tie_break not in ("first", "all"):
-        raise ValueError(f"tie_break={tie_break!r}: expected 'first' or 'all'")
+    if ties not in ("first", "all"):
+        raise ValueError(f"ties={ties!r}: expected 'first' or 'all'")
     i0 = system.index(x0)
     sol = _resolve_solution(system, N, discount, solution)
     sw = None if switch is None else _as_switch(switch, system)
     fb = _Feedback(_Oracle(sol), N, p)
-    return _run(system, i0, fb, steps, tie_break, mean_cost, sw, discount)
+    return _run(system, i0, fb, steps, ties, l_star, sw, discount)
 
 
-def _run(system, i0, fb: _Feedback, steps, tie_break, mean_cost, sw, discount, ref=None) -> ClosedLoop:
+def _run(system, i0, fb: _Feedback, steps, ties, l_star, sw, discount, ref=None) -> ClosedLoop:
     N, p = fb.N, fb.p
     heads = system.heads
     if sw is None:
@@ -613,7 +613,7 @@ def _run(system, i0, fb: _Feedback, steps, tie_break, mean_cost, sw, discount, r
         lead, t0, P = _reduce(pre + positions, t_sw + tb, Pb, t_sw)
         after = sys_after
     if ref is None:
-        ref = _reference(sys_after, sys_after.states[i_sw], mean_cost)
+        ref = _reference(sys_after, sys_after.states[i_sw], l_star)
     l_star, p_star = ref
     # stage costs of the lead (before the switch: the original costs)
     lead_costs = [system.arithmetic.output((system.costs if t < t_sw else after.costs)[q]) for t, q in enumerate(lead)]
@@ -639,7 +639,7 @@ def _run(system, i0, fb: _Feedback, steps, tie_break, mean_cost, sw, discount, r
         positions=tuple(int(q) for q in cyc),
     )
     selections = None
-    if tie_break == "all":
+    if ties == "all":
         if sw is None:
             starts = {i0: 0}
         else:
@@ -683,8 +683,8 @@ def _as_scheme(spec, k):
     return (str(name) if name is not None else f"{d.name}/{app}"), d, app
 
 
-def horizon_sweep(system: FiniteSystem, x0, horizons, schemes=PAPER_SCHEMES, *, mean_cost=None, T0: int = 25,
-                  p: int | None = None, tie_break: str = "first", solutions=()) -> np.ndarray:
+def horizon_sweep(system: FiniteSystem, x0, horizons, schemes=PAPER_SCHEMES, *, l_star=None, T0: int = 25,
+                  p: int | None = None, ties: str = "first", solutions=()) -> np.ndarray:
     """``J_inf^av - l*`` and ``J^tr`` of several MPC schemes over many horizons (Figs. 'aap', 'tp').
 
     One DP solve per discount (to ``max(horizons)``) serves every horizon: the
@@ -700,12 +700,12 @@ def horizon_sweep(system: FiniteSystem, x0, horizons, schemes=PAPER_SCHEMES, *, 
         Default :data:`PAPER_SCHEMES`: undiscounted ``mu_N^1``, linear
         ``mu_N^beta`` and undiscounted p*-step ``nu_N``; ``apply="p*"`` means
         the optimal period.
-    mean_cost : number or Orbit, optional
+    l_star : number or Orbit, optional
         ``l*`` (an Orbit also gives ``p*``); default
         ``optimal_orbit(system, reachable_from=x0)``.
     T0, p : int
         ``J^tr`` averages ``J_T - T l*`` over ``T = T0..T0+p-1``; ``p`` defaults to ``p*``.
-    tie_break : {"first", "all"}
+    ties : {"first", "all"}
         With ``"all"`` the columns ``best_excess`` and ``worst_excess`` hold
         ``min/max J_inf^av - l*`` over all selections of optimal inputs.
     solutions : iterable of Solution
@@ -726,20 +726,20 @@ def horizon_sweep(system: FiniteSystem, x0, horizons, schemes=PAPER_SCHEMES, *, 
     >>> from finite_empc.models import motivating_example
     >>> t = horizon_sweep(motivating_example(), -1, [2, 3], T0=2)
     >>> [(str(r["scheme"]), int(r["horizon"]), str(r["excess"])) for r in t]
-    [('undiscounted', 2, '0'), ('undiscounted', 3, '1/4'), ('linear', 2, '0'), ('linear', 3, '0'), ('p*-step', 2, '0'), ('p*-step', 3, '0')]
+    [('undiscounted', 2, '0'), ('undiscounted', 3, '1/4'), ('linear', 2, '0'), ('linear', 3, '0'), ('pstep', 2, '0'), ('pstep', 3, '0')]
     """
     if not isinstance(system, FiniteSystem):
         raise TypeError(f"system: expected a FiniteSystem, got {type(system).__name__}")
     horizons = [check_horizon(n, "horizon in horizons") for n in horizons]
     if not horizons:
         raise ValueError("horizons is empty: expected at least one horizon")
-    if tie_break not in ("first", "all"):
-        raise ValueError(f"tie_break={tie_break!r}: expected 'first' or 'all'")
+    if ties not in ("first", "all"):
+        raise ValueError(f"ties={ties!r}: expected 'first' or 'all'")
     schemes = [_as_scheme(s, k) for k, s in enumerate(schemes)]
     i0 = system.index(x0)
-    l_star, p_star = _reference(system, x0, mean_cost)
+    l_star, p_star = _reference(system, x0, l_star)
     if any(app == "p*" for _, _, app in schemes) and p_star is None:
-        raise ValueError("a scheme has apply='p*' but p* is unknown: pass an Orbit as mean_cost")
+        raise ValueError("a scheme has apply='p*' but p* is unknown: pass an Orbit as l_star")
     n_max = max(horizons)
     oracles: dict = {}  # one DP solve (and one cache of optimal moves) per discount
     reuse = list(solutions)
@@ -752,7 +752,7 @@ def horizon_sweep(system: FiniteSystem, x0, horizons, schemes=PAPER_SCHEMES, *, 
     names = ["scheme", "discount", "apply", "horizon", "status", "average_cost", "excess", "transient",
              "transient_length", "period"]
     types = ["U32", "U32", np.int64, np.int64, "U16", num, num, num, np.int64, np.int64]
-    if tie_break == "all":
+    if ties == "all":
         names += ["best_excess", "worst_excess"]
         types += [num, num]
     rows = []
@@ -762,16 +762,16 @@ def horizon_sweep(system: FiniteSystem, x0, horizons, schemes=PAPER_SCHEMES, *, 
         for N in horizons:
             base = (name, d.name, a, N)
             if a > N:
-                rows.append(base + ("apply>horizon", nan, nan, nan, -1, -1) + ((nan, nan) if tie_break == "all" else ()))
+                rows.append(base + ("apply>horizon", nan, nan, nan, -1, -1) + ((nan, nan) if ties == "all" else ()))
                 continue
             try:
-                r = _run(system, i0, _Feedback(oracles[(d, id(d.func))], N, a), 0, tie_break, None, None, d, ref=(l_star, p_star))
+                r = _run(system, i0, _Feedback(oracles[(d, id(d.func))], N, a), 0, ties, None, None, d, ref=(l_star, p_star))
             except _Infeasible:
-                rows.append(base + ("infeasible", nan, nan, nan, -1, -1) + ((nan, nan) if tie_break == "all" else ()))
+                rows.append(base + ("infeasible", nan, nan, nan, -1, -1) + ((nan, nan) if ties == "all" else ()))
                 continue
             row = base + ("ok", r.average_cost, r.average_cost - l_star, r.transient_performance(T0, p),
                           r.transient_length, r.period)
-            if tie_break == "all":
+            if ties == "all":
                 row += (r.selections.best - l_star, r.selections.worst - l_star)
             rows.append(row)
     out = np.empty(len(rows), dtype=list(zip(names, types)))

@@ -106,7 +106,7 @@ class StorageCertificate:
     Attributes
     ----------
     orbit : Orbit
-    mean_cost : Fraction or float
+    l_star : Fraction or float
         ``l*`` used in the rotated cost (the orbit's mean cost).
     storage : dict
         ``lambda``: state -> value, for the considered states; centred so that
@@ -131,7 +131,7 @@ class StorageCertificate:
     """
 
     orbit: Orbit
-    mean_cost: object
+    l_star: object
     storage: dict = field(compare=False, repr=False)
     rotated_cost: np.ndarray = field(compare=False, repr=False)
     on_orbit: np.ndarray = field(compare=False, repr=False)
@@ -207,7 +207,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
         raise ValueError(f"orbit {orbit.pairs!r} is not reachable from {reachable_from!r}")
     arith = system.arithmetic
     one = 1 if arith.exact else 1.0
-    lstar = arith.number(orbit.mean_cost, "orbit.mean_cost")
+    lstar = arith.number(orbit.l_star, "orbit.l_star")
     on_orbit = np.zeros(system.n_transitions, dtype=bool)
     on_orbit[orbit_pos] = True
     g = _compress(system, alive)
@@ -296,7 +296,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
         margin = rot[off].min()
     rot_out = rot if not arith.exact else np.array([None if v is None else arith.output(v) for v in rot], dtype=object)
     storage = {system.states[i]: arith.output(lam[i]) for i in states.tolist()}
-    return StorageCertificate(orbit=orbit, mean_cost=arith.output(lstar), storage=storage, rotated_cost=rot_out,
+    return StorageCertificate(orbit=orbit, l_star=arith.output(lstar), storage=storage, rotated_cost=rot_out,
                               on_orbit=_frozen(on_orbit), margin=arith.output(margin),
                               bar_lambda=arith.output(_div(arith, hi - lo, 2)), lambda_range=arith.output(hi - lo),
                               iterations=iterations)

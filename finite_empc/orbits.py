@@ -730,7 +730,7 @@ class Orbit:
         ``Pi*_U(0), ..., Pi*_U(p-1)``.
     positions : tuple of int
         CSR positions of the lap's transitions.
-    mean_cost : Fraction or float
+    l_star : Fraction or float
         ``l^{p*}(Pi*) = l*`` of eq. (ellstar) (``Fraction`` in exact mode).
     period : int
         ``p*``.
@@ -756,7 +756,7 @@ class Orbit:
     states: tuple
     inputs: tuple
     positions: tuple
-    mean_cost: object
+    l_star: object
     period: int
     minimal: bool
     unique: bool
@@ -815,7 +815,7 @@ def optimal_orbit(system: FiniteSystem, *, method: str = "howard", reachable_fro
     --------
     >>> from finite_empc.models import motivating_example
     >>> orb = optimal_orbit(motivating_example())
-    >>> orb.mean_cost, orb.period, orb.pairs, orb.unique
+    >>> orb.l_star, orb.period, orb.pairs, orb.unique
     (Fraction(3, 4), 2, ((0, 1), (1, 0)), True)
     >>> optimal_orbit(motivating_example(), method="karp").pairs
     ((0, 1), (1, 0))
@@ -930,7 +930,7 @@ def _certified_orbit(g: _Graph, lstar, lam, method: str, iterations: int) -> Orb
     considered.setflags(write=False)
     potential = {s.states[i]: arith.output(v) for i, v in zip(g.states.tolist(), lam)}
     return Orbit(states=states, inputs=tuple(s.inputs[p] for p in pos), positions=tuple(pos),
-                 mean_cost=arith.output(mean), period=len(pos), minimal=len(set(states)) == len(states),
+                 l_star=arith.output(mean), period=len(pos), minimal=len(set(states)) == len(states),
                  unique=unique, potential=potential, critical=critical, considered=considered, method=method,
                  iterations=iterations)
 
@@ -967,7 +967,7 @@ class OrbitCosts:
     positions: list = field(compare=False)
     tolerance: float = field(default=0.0, compare=False)
 
-    def mean_cost(self, p: int):
+    def at_period(self, p: int):
         """``l^p(Pi^p)`` for one period ``p``."""
         if not 1 <= p <= len(self.periods):
             raise ValueError(f"period p={p} is outside 1..{len(self.periods)}")
@@ -1060,7 +1060,7 @@ def orbit_costs(system: FiniteSystem, max_period: int) -> OrbitCosts:
     except ValueError:  # no cycle at all: no closed walk of any length
         return OrbitCosts(periods=np.arange(1, P + 1), mean_costs=arith.output_array(means), walks=walks,
                           positions=positions)
-    lstar = arith.number(orb.mean_cost, "l*")
+    lstar = arith.number(orb.l_star, "l*")
     lam = arith.zeros(system.n_states)
     cons = np.flatnonzero(orb.considered)
     lam[cons] = [arith.number(orb.potential[system.states[i]], "potential") for i in cons.tolist()]

@@ -307,18 +307,18 @@ def _oscillator_figures(run: _Run):
     x0 = {k: s.locate(v) for k, v in oscillator_initial_states().items()}
     run.say(f"oscillator: {s.n_states} states, {s.n_transitions} transitions; optimal orbit")
     orbit = optimal_orbit(s, reachable_from=x0["x0^1"])
-    lstar = float(orbit.mean_cost)
+    lstar = float(orbit.l_star)
     try:
         ref = refine_orbit(s, orbit)
-        refined = ref.mean_cost
+        refined = ref.l_star
     except ImportError:
         refined = None
     run.say("oscillator: DP to N = 50 (undiscounted and linear)")
     sols = (solve(s, 50, "undiscounted"), solve(s, 50, "linear"))
     run.say("oscillator: closed loops of the three schemes, N = 2..50")
     schemes = [("undiscounted", "undiscounted", 1), ("linear", "linear", 1), ("pstep", "undiscounted", 6)]
-    tab = horizon_sweep(s, x0["x0^1"], range(2, 51), schemes, mean_cost=orbit, p=6, solutions=sols)
-    loops = {k: closed_loop(s, x0[k], horizon=27, discount="undiscounted", steps=60, solution=sols[0], mean_cost=orbit)
+    tab = horizon_sweep(s, x0["x0^1"], range(2, 51), schemes, l_star=orbit, p=6, solutions=sols)
+    loops = {k: closed_loop(s, x0[k], horizon=27, discount="undiscounted", steps=60, solution=sols[0], l_star=orbit)
              for k in ("x0^1", "x0^2", "x0^3")}
     elapsed = time.perf_counter() - t0
     orbit_xy = s.coordinates[[s.index(v) for v in orbit.states]]
@@ -498,10 +498,10 @@ def _refine_task(task):
     disc, apply, sol, spread_steps = w["setups"][key]
     ref = w["ref"]
     cl = refine_closed_loop(w["s"], w["x1"], horizon=N, steps=REFINE_STEPS, discount=disc, apply=apply,
-                            solution=sol, mean_cost=ref, spread=REFINE_SPREAD, horizons=REFINE_HORIZONS,
+                            solution=sol, l_star=ref, spread=REFINE_SPREAD, horizons=REFINE_HORIZONS,
                             spread_steps=spread_steps)
-    jav = cl.final_average_cost(6) - ref.mean_cost
-    settle = abs(float(np.mean(cl.costs[-12:-6])) - ref.mean_cost - jav)
+    jav = cl.final_average_cost(6) - ref.l_star
+    settle = abs(float(np.mean(cl.costs[-12:-6])) - ref.l_star - jav)
     return (cl.transient_performance(25, p=6), jav, settle, cl.solves, len(cl.reseeded), len(cl.failures),
             cl.max_violation)
 
@@ -572,10 +572,10 @@ def _refined_oscillator(run: _Run, s, sols, ref, starts):
         for name, kw in (("grid seeds", dict(spread=REFINE_SPREAD, horizons=REFINE_HORIZONS, spread_steps=1)),
                          ("grid + shifted seeds", dict(shift=True))):
             cl = refine_closed_loop(s, starts["x0^2"], horizon=27, steps=60, discount="undiscounted",
-                                    solution=sols[0], mean_cost=ref, **kw)
+                                    solution=sols[0], l_star=ref, **kw)
             X = cl.states
             period = next((p for p in range(1, 13) if np.abs(X[-1] - X[-1 - p]).max() < 1e-6), None)
-            ss[name] = (cl.final_average_cost(6) - ref.mean_cost, float(cl.distance_to(ref)[-6:].max()),
+            ss[name] = (cl.final_average_cost(6) - ref.l_star, float(cl.distance_to(ref)[-6:].max()),
                         float(np.abs(X[-6:] - x1).max()), period)
             ss_rows += [(name, t, *xy) for t, xy in enumerate(X)]
         run.write_csv("ss_refined.csv", ["seeds", "t", "x1", "x2"], ss_rows)
@@ -618,7 +618,7 @@ def _refined_oscillator(run: _Run, s, sols, ref, starts):
         "locally (SLSQP, multiple shooting) from the grid's optimal open loop of the nearest grid state and from "
         f"the grid's plans of horizons N-{REFINE_SPREAD}..N+{REFINE_SPREAD} and 6, 12, ..., 48 (at the first solve "
         "for the 1-step schemes, at every solve for p*-step MPC); the lowest local optimum's first input(s) drive the continuous "
-        f"state. {REFINE_STEPS} steps per loop, J^tr over T = 25..30 against the refined l* = {ref.mean_cost:.10f}; "
+        f"state. {REFINE_STEPS} steps per loop, J^tr over T = 25..30 against the refined l* = {ref.l_star:.10f}; "
         f"J_av estimated from the last 6 steps (change from the 6 before: max "
         f"{max(r[5] for r in rows):.1e}). Time: {elapsed:.1f} s for {len(rows)} loops. Full table: "
         "`tp_aap_refined.csv`.\n\n"
@@ -660,9 +660,9 @@ def _grid_convergence(run: _Run):
         x1 = s.locate(oscillator_initial_states()["x0^1"])
         orbit = optimal_orbit(s, reachable_from=x1)
         lin = solve(s, 50, "linear")
-        tab = horizon_sweep(s, x1, range(15, 51), [("linear", "linear", 1)], mean_cost=orbit, p=6, solutions=[lin])
+        tab = horizon_sweep(s, x1, range(15, 51), [("linear", "linear", 1)], l_star=orbit, p=6, solutions=[lin])
         bad = [int(r["horizon"]) for r in tab if abs(float(r["excess"])) > 1e-9]
-        lstar = float(orbit.mean_cost)
+        lstar = float(orbit.l_star)
         dev = max(abs(float(r["transient"]) - tpl[int(r["horizon"])]) for r in tab)
         # J^tr against the paper's l* instead of l*_grid: J_T - T l* = (J_T - T l*_grid) + T (l*_grid - l*)
         shift = sum(range(25, 31)) / 6 * (lstar - PAPER_LSTAR)
@@ -703,10 +703,10 @@ def _fig_conv_speed(run: _Run):
     run.say(f"Fig. conv_speed: economic growth, {s.n_states} states; linear DP to N = {max(NL)}")
     lin = solve(s, max(NL), "linear")
     und = solve(s, max(NU), "undiscounted")
-    el = [float(closed_loop(s, x0, horizon=N, discount="linear", steps=400, solution=lin, mean_cost=lstar)
+    el = [float(closed_loop(s, x0, horizon=N, discount="linear", steps=400, solution=lin, l_star=lstar)
                 .excess_average_cost) for N in NL]
     lin_small = solve(s, GROWTH_REFINE_MAX_N, "linear")
-    eu = [float(closed_loop(s, x0, horizon=N, discount="undiscounted", steps=400, solution=und, mean_cost=lstar)
+    eu = [float(closed_loop(s, x0, horizon=N, discount="undiscounted", steps=400, solution=und, l_star=lstar)
                 .excess_average_cost) for N in NU]
     del lin
     pl, pu = (paper_by_horizon("conv_speed")[k] for k in ("linear", "undiscounted"))
@@ -765,7 +765,7 @@ def _refined_growth(run: _Run, s, lin, und, lstar, pl, pu) -> str:
     for disc, sol, P, top in (("linear", lin, pl, GROWTH_REFINE_MAX_N),
                               ("undiscounted", und, pu, GROWTH_REFINE_MAX_N_UNDISCOUNTED)):
         for N in sorted(n for n in P if n <= top):
-            cl = refine_closed_loop(s, [1.0], horizon=N, steps=60, discount=disc, solution=sol, mean_cost=lstar)
+            cl = refine_closed_loop(s, [1.0], horizon=N, steps=60, discount=disc, solution=sol, l_star=lstar)
             e, change = float(cl.costs[-1] - lstar), float(abs(cl.costs[-1] - cl.costs[-2]))
             rows.append((disc, N, e, P[N], e / P[N], change, len(cl.failures), cl.max_violation))
     run.write_csv("conv_speed_refined.csv", ["series", "N", "Jav_minus_lstar_refined", "paper", "ratio",

@@ -101,12 +101,12 @@ class Refinement:
     ----------
     states, inputs : ndarray, shape (p, d), (p, d_u)
         One period of the refined orbit (``x_{k+1} = f(x_k, u_k)``, cyclic).
-    mean_cost : float
+    l_star : float
         Its mean stage cost: the continuous ``l*`` if the grid found the right basin.
     grid_mean_cost : float
         The starting grid orbit's mean cost ``l*_grid``.
     gap : float
-        ``grid_mean_cost - mean_cost`` (>= 0 up to solver accuracy under the inner rule).
+        ``grid_mean_cost - l_star`` (>= 0 up to solver accuracy under the inner rule).
     period : int
     success : bool
         The solver's success flag.
@@ -120,7 +120,7 @@ class Refinement:
 
     states: np.ndarray = field(repr=False)
     inputs: np.ndarray = field(repr=False)
-    mean_cost: float
+    l_star: float
     grid_mean_cost: float
     gap: float
     period: int
@@ -207,7 +207,7 @@ def refine_orbit(system: GriddedSystem, orbit=None, *, ftol: float = 1e-15, maxi
         viol = max(viol, np.inf)
     mean = objective(res.x)
     q = next(q for q in range(1, p + 1) if p % q == 0 and np.allclose(np.roll(x, -q, axis=0), x, rtol=0, atol=1e-6))
-    return Refinement(states=x, inputs=u, mean_cost=mean, grid_mean_cost=grid_cost, gap=grid_cost - mean,
+    return Refinement(states=x, inputs=u, l_star=mean, grid_mean_cost=grid_cost, gap=grid_cost - mean,
                       period=p, success=bool(res.success), message=str(res.message), max_violation=viol,
                       minimal_period=q)
 
@@ -294,14 +294,14 @@ class RefinedClosedLoop:
     def transient_cost(self, T: int) -> float:
         """``J_T(x0, mu) - T l*`` (Example 'Harmonic oscillator', point (iii))."""
         if self.l_star is None:
-            raise ValueError("l* is unknown for this closed loop; pass mean_cost= to refine_closed_loop")
+            raise ValueError("l* is unknown for this closed loop; pass l_star= to refine_closed_loop")
         return self.accumulated_cost(T) - T * self.l_star
 
     def transient_performance(self, T0: int = 25, p: int | None = None) -> float:
         """``J^tr = (1/p) sum_{T=T0}^{T0+p-1} (J_T - T l*)`` (needs ``steps >= T0 + p - 1``)."""
         if p is None:
             if self.optimal_period is None:
-                raise ValueError("p is unknown: pass p= or give refine_closed_loop a Refinement or Orbit as mean_cost")
+                raise ValueError("p is unknown: pass p= or give refine_closed_loop a Refinement or Orbit as l_star")
             p = self.optimal_period
         p = check_horizon(p, "p")
         return sum(self.transient_cost(T) for T in range(T0, T0 + p)) / p
@@ -315,7 +315,7 @@ class RefinedClosedLoop:
         """
         if p is None:
             if self.optimal_period is None:
-                raise ValueError("p is unknown: pass p= or give refine_closed_loop a Refinement or Orbit as mean_cost")
+                raise ValueError("p is unknown: pass p= or give refine_closed_loop a Refinement or Orbit as l_star")
             p = self.optimal_period
         p = check_horizon(p, "p")
         if p > self.steps:
@@ -533,13 +533,13 @@ def refine_open_loop(system: GriddedSystem, x0, plan, *, discount="linear", inpu
                            inputs=us.copy(), success=bool(res.success), message=str(res.message), max_violation=viol)
 
 
-def _reference(system, x0, mean_cost):
+def _reference(system, x0, l_star):
     """``(l*, p*)`` from a number, a Refinement, an Orbit, or the refined optimal orbit reachable from ``x0``."""
-    if mean_cost is None:
-        mean_cost = refine_orbit(system, optimal_orbit(system, reachable_from=system.locate(x0)))
-    if isinstance(mean_cost, Refinement):  # its own period may be two laps: use the minimal one
-        return float(mean_cost.mean_cost), int(mean_cost.minimal_period)
-    l_star, p_star = _closed_loop_reference(system, None, mean_cost)  # an Orbit or a number, checked there
+    if l_star is None:
+        l_star = refine_orbit(system, optimal_orbit(system, reachable_from=system.locate(x0)))
+    if isinstance(l_star, Refinement):  # its own period may be two laps: use the minimal one
+        return float(l_star.l_star), int(l_star.minimal_period)
+    l_star, p_star = _closed_loop_reference(system, None, l_star)  # an Orbit or a number, checked there
     return float(l_star), p_star
 
 
@@ -571,7 +571,7 @@ VIOLATION_LIMIT = 1e-6
 
 
 def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, discount="linear", apply: int = 1,
-                       solution: Solution | None = None, mean_cost=None, spread: int = 0, horizons=(),
+                       solution: Solution | None = None, l_star=None, spread: int = 0, horizons=(),
                        spread_steps: int | None = None, shift: bool = False, ftol: float = 1e-13, maxiter: int = 500) -> RefinedClosedLoop:
     """The MPC closed loop of the continuous system, each step solved locally from grid seeds.
 
@@ -618,7 +618,7 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
     solution : Solution, optional
         The grid's DP solution for this discount (horizon at least ``N``, and
         at least ``N + spread`` for all ``spread`` seeds); solved if omitted.
-    mean_cost : float, Refinement or Orbit, optional
+    l_star : float, Refinement or Orbit, optional
         Reference ``l*`` (and ``p*``) for the transient performance; default:
         :func:`refine_orbit` of the optimal grid orbit reachable from ``x0``.
     spread : int
@@ -676,7 +676,7 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
     x = np.asarray(x0, dtype=float).ravel()
     if x.shape != (system.grid.dim,) or not np.all(np.isfinite(x)):
         raise ValueError(f"x0={x0!r}: expected {system.grid.dim} finite coordinates")
-    l_star, p_star = _reference(system, x, mean_cost)
+    l_star, p_star = _reference(system, x, l_star)
     ocp = _ContinuousOCP(system, N, _weights(d, N))
     m = system.model
     spread_horizons = [n for n in sorted(set(range(max(1, N - spread), N + spread + 1)) | set(extra))

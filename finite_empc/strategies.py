@@ -33,7 +33,7 @@ A property test over systems satisfying the paper's assumptions:
 ... def test_orbit_cost(example):
 ...     orbit = example.orbit
 ...     costs = [example.system.costs[p] for p in orbit.positions]
-...     assert sum(costs) == orbit.period * example.mean_cost
+...     assert sum(costs) == orbit.period * example.l_star
 >>> test_orbit_cost()
 """
 
@@ -231,7 +231,7 @@ class PlantedOrbit:
         ``Pi*_U(0), ..., Pi*_U(p-1)``; ``f(states[k], inputs[k]) = states[(k+1) % p]``.
     positions : tuple of int
         CSR positions of the orbit's transitions in ``example.system``.
-    mean_cost : int, Fraction or float
+    l_star : int, Fraction or float
         ``l*``, the average stage cost along the orbit (eq. (ellstar)).
     period : int
         ``p*``.
@@ -242,7 +242,7 @@ class PlantedOrbit:
     states: tuple
     inputs: tuple
     positions: tuple
-    mean_cost: object
+    l_star: object
     period: int
     minimal: bool
 
@@ -256,7 +256,7 @@ class DissipativeExample:
     system : FiniteSystem
     orbit : PlantedOrbit
         The planted optimal orbit ``Pi*``.
-    mean_cost : int, Fraction or float
+    l_star : int, Fraction or float
         ``l*``.
     storage : dict
         ``lambda(x)`` per state label (Assumption 'Strict dissipativity').
@@ -275,7 +275,7 @@ class DissipativeExample:
 
     system: FiniteSystem
     orbit: PlantedOrbit
-    mean_cost: object
+    l_star: object
     storage: dict
     rotated_cost: dict
     margin: object
@@ -325,7 +325,7 @@ def has_unique_optimal_moves(system: FiniteSystem, horizon: int, discounts=("lin
 
 def dissipative_systems(period=None, *, min_states: int | None = None, max_states: int = 5,
                         max_out_degree: int = 3, exact: bool = True, ties: bool = False, minimal: bool = True,
-                        mean_cost=None, max_rotated_cost: int = 4, max_storage: int = 3,
+                        l_star=None, max_rotated_cost: int = 4, max_storage: int = 3,
                         parallel: bool = True, self_loops: bool = True, unique_up_to: int = 12):
     """Strategy for systems satisfying the paper's assumptions, with the planted ``Pi*``, ``l*``, ``lambda``.
 
@@ -372,7 +372,7 @@ def dissipative_systems(period=None, *, min_states: int | None = None, max_state
         state (a figure 8 when both are longer than 1), ``period >= 2``
         transitions on ``period - 1`` distinct states. Each of the two cycles
         is then an optimal orbit too.
-    mean_cost : int, Fraction or None
+    l_star : int, Fraction or None
         ``l*``; ``None`` draws an int in ``-3..3`` (shrinking to 0).
     max_rotated_cost, max_storage : int
         Ranges of the integer parts of ``l~`` (``1..max_rotated_cost``) and of
@@ -385,7 +385,7 @@ def dissipative_systems(period=None, *, min_states: int | None = None, max_state
     Returns
     -------
     SearchStrategy of DissipativeExample
-        With ``.system``, ``.orbit``, ``.mean_cost``, ``.storage``,
+        With ``.system``, ``.orbit``, ``.l_star``, ``.storage``,
         ``.rotated_cost``, ``.margin``, ``.bar_lambda``.
 
     Raises
@@ -397,7 +397,7 @@ def dissipative_systems(period=None, *, min_states: int | None = None, max_state
     --------
     >>> from hypothesis import find
     >>> ex = find(dissipative_systems(period=2), lambda ex: True)
-    >>> ex.orbit.period, ex.mean_cost, ex.system.n_states
+    >>> ex.orbit.period, ex.l_star, ex.system.n_states
     (2, 0, 2)
     """
     if period is not None:
@@ -416,15 +416,15 @@ def dissipative_systems(period=None, *, min_states: int | None = None, max_state
         smallest = max(smallest, min_states)
     if max_states < smallest:
         raise InvalidArgument(f"max_states={max_states} is below the {smallest} states the orbit (or min_states) needs")
-    if mean_cost is not None:
-        if isinstance(mean_cost, (bool, float)) or not isinstance(mean_cost, (int, Fraction)):
-            raise InvalidArgument(f"mean_cost={mean_cost!r}: expected an int or a Fraction")
-    return _dissipative_systems(period, min_states, max_states, max_out_degree, exact, ties, minimal, mean_cost,
+    if l_star is not None:
+        if isinstance(l_star, (bool, float)) or not isinstance(l_star, (int, Fraction)):
+            raise InvalidArgument(f"l_star={l_star!r}: expected an int or a Fraction")
+    return _dissipative_systems(period, min_states, max_states, max_out_degree, exact, ties, minimal, l_star,
                                 max_rotated_cost, max_storage, parallel, self_loops, unique_up_to)
 
 
 @st.composite
-def _dissipative_systems(draw, period, min_states, max_states, max_out_degree, exact, ties, minimal, mean_cost,
+def _dissipative_systems(draw, period, min_states, max_states, max_out_degree, exact, ties, minimal, l_star,
                          max_rotated_cost, max_storage, parallel, self_loops, unique_up_to):
     if period is None:
         lo = 1 if minimal else 2
@@ -441,7 +441,7 @@ def _dissipative_systems(draw, period, min_states, max_states, max_out_degree, e
     orbit_heads = {}  # internal state -> [(next state, walk index k)] along the orbit
     for k, s in enumerate(walk):
         orbit_heads.setdefault(s, []).append((walk[(k + 1) % period], k))
-    lstar = draw(st.integers(-3, 3)) if mean_cost is None else mean_cost
+    lstar = draw(st.integers(-3, 3)) if l_star is None else l_star
     storage_int = [draw(st.integers(-max_storage, max_storage)) for _ in range(n)]
 
     rows = []  # per internal state: list of (head, kind) with kind ("orbit", k) / "reach" / "extra" / "copy"
@@ -506,7 +506,7 @@ def _dissipative_systems(draw, period, min_states, max_states, max_out_degree, e
     storage = {labels[i]: conv(lam[i]) for i in range(n)}
     off = [v for (x, u), v in rotated.items() if system.position_of(x, u) not in set(orbit_pos)]
     orbit = PlantedOrbit(tuple(orbit_states), tuple(orbit_inputs), tuple(orbit_pos), conv(lstar), period, minimal)
-    return DissipativeExample(system=system, orbit=orbit, mean_cost=conv(lstar), storage=storage,
+    return DissipativeExample(system=system, orbit=orbit, l_star=conv(lstar), storage=storage,
                               rotated_cost=rotated, margin=min(off) if off else math.inf,
                               bar_lambda=max(abs(v) for v in storage.values()),
                               unique_up_to=unique_up_to if unique else 0)

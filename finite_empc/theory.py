@@ -33,8 +33,8 @@ also takes ``distance=``, an array with ``||(x, u)||_Pi`` per CSR position.
 
 **Orbit, storage, l*.** ``orbit`` is anything with ``.states`` and
 ``.inputs`` (an :class:`finite_empc.orbits.Orbit`, a
-:class:`finite_empc.strategies.PlantedOrbit`); ``l*`` is ``orbit.mean_cost``
-unless ``mean_cost=`` is given; ``storage`` is a dict ``{state: lambda}`` or an
+:class:`finite_empc.strategies.PlantedOrbit`); ``l*`` is ``orbit.l_star``
+unless ``l_star=`` is given; ``storage`` is a dict ``{state: lambda}`` or an
 object with such a ``.storage`` dict (the certificate of
 :func:`finite_empc.dissipativity.storage_function`, a
 :class:`~finite_empc.strategies.DissipativeExample`).
@@ -134,7 +134,7 @@ class WeakTurnpikeReport:
         ``m``: least rotated cost of a transition at distance ``> eps`` from
         the orbit (the value of ``alpha(eps)`` that a finite system allows;
         ``inf`` when there is none, and then ``N - Q = 0``).
-    trajectories : str
+    ties : str
         ``"first"`` (first-listed optimal open loops) or ``"all"`` (every optimal open loop).
     state, horizon : object, int
         Where the ratio ``(N - Q) / sqrt(2 N C / m)`` is largest.
@@ -153,7 +153,7 @@ class WeakTurnpikeReport:
     holds: bool
     eps: float
     margin: object
-    trajectories: str
+    ties: str
     state: object
     horizon: int
     outside: int
@@ -181,7 +181,7 @@ class StrongTurnpikeReport:
         bound is plausible when this is well inside the range; a finite
         computation cannot decide boundedness).
     eps : float
-    trajectories : str
+    ties : str
     """
 
     constant: int
@@ -191,7 +191,7 @@ class StrongTurnpikeReport:
     horizons: tuple
     last_increase: int
     eps: float
-    trajectories: str
+    ties: str
 
 
 @dataclass(frozen=True)
@@ -242,7 +242,7 @@ class UniformBoundReport:
     steps : dict
         ``M(x)``: least number of steps from ``x`` to a state of the orbit
         (``None`` where the orbit is unreachable; such states are not checked).
-    mean_cost, l_min, l_max, bar_lambda : number
+    l_star, l_min, l_max, bar_lambda : number
         ``l*`` (unshifted), ``min l``, ``max l``, ``max |lambda|``.
     shifted_mean_cost : number
         ``l* - l_min``, the ``l*`` of the shifted cost ``l - l_min >= 0``.
@@ -256,7 +256,7 @@ class UniformBoundReport:
     lhs: object
     bound: object
     steps: dict
-    mean_cost: object
+    l_star: object
     l_min: object
     l_max: object
     bar_lambda: object
@@ -292,7 +292,7 @@ class FeasibilityReport:
     violation : tuple or None
         For ``N0 = least_N0 - 1`` (or ``N_max`` when none is invariant): a
         witness ``(x, N, f(x, mu_N(x)))`` leaving the set.
-    moves : str
+    ties : str
         ``"first"`` (the first-listed feedback) or ``"all"`` (every optimal first input).
     """
 
@@ -307,7 +307,7 @@ class FeasibilityReport:
     members: tuple
     initial_contained: bool
     violation: tuple | None
-    moves: str
+    ties: str
 
 
 @dataclass(frozen=True)
@@ -453,19 +453,19 @@ def _check_eps(eps):
     return eps
 
 
-def _mean_cost(system, orbit, mean_cost):
-    if mean_cost is None:
-        mean_cost = getattr(orbit, "mean_cost", None)
-        if mean_cost is None:
-            raise ValueError("l* is unknown: pass mean_cost= or an orbit with .mean_cost")
-    return system.arithmetic.number(mean_cost, f"mean_cost={mean_cost!r}")
+def _resolve_l_star(system, orbit, l_star):
+    if l_star is None:
+        l_star = getattr(orbit, "l_star", None)
+        if l_star is None:
+            raise ValueError("l* is unknown: pass l_star= or an orbit with .l_star")
+    return system.arithmetic.number(l_star, f"l_star={l_star!r}")
 
 
-def _l_star(system, mean_cost):
-    """``l*`` from a number or an object with ``.mean_cost`` (an Orbit)."""
-    if hasattr(mean_cost, "mean_cost"):
-        mean_cost = mean_cost.mean_cost
-    return system.arithmetic.number(mean_cost, f"mean_cost={mean_cost!r}")
+def _l_star(system, l_star):
+    """``l*`` from a number or an object with ``.l_star`` (an Orbit)."""
+    if hasattr(l_star, "l_star"):
+        l_star = l_star.l_star
+    return system.arithmetic.number(l_star, f"l_star={l_star!r}")
 
 
 def _storage(system, storage) -> np.ndarray:
@@ -483,13 +483,13 @@ def _storage(system, storage) -> np.ndarray:
     return arith.array(vals)
 
 
-def rotated_costs(system: FiniteSystem, mean_cost, storage) -> np.ndarray:
+def rotated_costs(system: FiniteSystem, l_star, storage) -> np.ndarray:
     """``l~(x, u) = l(x, u) - l* + lambda(x) - lambda(f(x, u))`` per CSR position (eq. (rot_cost)).
 
     Parameters
     ----------
     system : FiniteSystem
-    mean_cost : number
+    l_star : number
         ``l*``.
     storage : dict or object with ``.storage``
         ``lambda`` per state.
@@ -513,7 +513,7 @@ def rotated_costs(system: FiniteSystem, mean_cost, storage) -> np.ndarray:
     ['1/4', '1/4', '0', '0']
     """
     arith = system.arithmetic
-    l_star = arith.number(mean_cost, f"mean_cost={mean_cost!r}")
+    l_star = arith.number(l_star, f"l_star={l_star!r}")
     lam = _storage(system, storage)
     return system.costs - l_star + np.take(lam, system.tails) - np.take(lam, system.heads)
 
@@ -676,8 +676,8 @@ def _margin(system, rot, dist, eps):
     return system.arithmetic.output(rot[far].min())
 
 
-def weak_turnpike_bound(solution: Solution, orbit, storage, eps, *, horizons=None, states=None, mean_cost=None,
-                        trajectories: str = "first", distance=None) -> WeakTurnpikeReport:
+def weak_turnpike_bound(solution: Solution, orbit, storage, eps, *, horizons=None, states=None, l_star=None,
+                        ties: str = "first", distance=None) -> WeakTurnpikeReport:
     """Check Lemma 'Bounded rotated cost => weak turnpikes' on every optimal open loop.
 
     For each horizon ``N`` and state ``x`` (and each optimal open loop ``u``):
@@ -691,14 +691,14 @@ def weak_turnpike_bound(solution: Solution, orbit, storage, eps, *, horizons=Non
     ----------
     solution : Solution
         Linear discount.
-    orbit, storage, mean_cost
+    orbit, storage, l_star
         ``Pi*``, ``lambda``, ``l*`` (module docstring).
     eps : float
     horizons : iterable of int, optional
         Default ``1..solution.horizon``.
     states : iterable, optional
         Default: every state with a feasible problem.
-    trajectories : {"first", "all"}
+    ties : {"first", "all"}
         ``"first"``: the first-listed optimal open loop; ``"all"``: every
         optimal open loop, via a dynamic program that keeps, per state, step
         and number of near points, the least rotated tail cost (``O(N^2 E)``
@@ -722,12 +722,12 @@ def weak_turnpike_bound(solution: Solution, orbit, storage, eps, *, horizons=Non
     (True, Fraction(1, 4), 1)
     """
     _require_solution(solution)
-    if trajectories not in ("first", "all"):
-        raise ValueError(f"trajectories={trajectories!r}: expected 'first' or 'all'")
+    if ties not in ("first", "all"):
+        raise ValueError(f"ties={ties!r}: expected 'first' or 'all'")
     system = solution.system
     arith = system.arithmetic
     eps = _check_eps(eps)
-    l_star = _mean_cost(system, orbit, mean_cost)
+    l_star = _resolve_l_star(system, orbit, l_star)
     rot = rotated_costs(system, l_star, storage)
     dist = _distance(system, orbit, distance)
     near = dist <= eps
@@ -738,7 +738,7 @@ def weak_turnpike_bound(solution: Solution, orbit, storage, eps, *, horizons=Non
     usable = m != math.inf and m > 0
     for n in _horizons(solution, horizons):
         w = _weights(arith, n)
-        if trajectories == "first":
+        if ties == "first":
             paths, ok = _first_paths(solution, n)
             Q = near[paths].sum(axis=0)
             C = arith.zeros(system.n_states)
@@ -773,7 +773,7 @@ def weak_turnpike_bound(solution: Solution, orbit, storage, eps, *, horizons=Non
         raise ValueError("no feasible (state, horizon) to check")
     ratio, i, n, out, c = worst
     bound = math.sqrt(2 * n * float(c) / float(m)) if (m != math.inf and m > 0 and c >= 0) else math.nan
-    return WeakTurnpikeReport(holds=bool(holds), eps=eps, margin=m, trajectories=trajectories,
+    return WeakTurnpikeReport(holds=bool(holds), eps=eps, margin=m, ties=ties,
                               state=system.states[i], horizon=n, outside=out, rotated_cost=arith.output(c),
                               bound=bound, ratio=ratio, checked=checked)
 
@@ -803,7 +803,7 @@ def _pareto_dp(solution, n, near, rot, w):
 
 
 def strong_turnpike_constant(solution: Solution, orbit, eps, *, horizons=None, states=None,
-                             trajectories: str = "first", distance=None) -> StrongTurnpikeReport:
+                             ties: str = "first", distance=None) -> StrongTurnpikeReport:
     """The classical turnpike constant ``max_N max_x (N - Q_eps(N, x))`` over a horizon range.
 
     The commented remark after Example 'Harmonic oscillator' observes that in
@@ -820,7 +820,7 @@ def strong_turnpike_constant(solution: Solution, orbit, eps, *, horizons=None, s
     horizons, states : optional
         Default: all horizons of the solution; the states that reach the
         orbit (others have ``N - Q = N``) and have a feasible problem.
-    trajectories : {"first", "all"}
+    ties : {"first", "all"}
         Count on the first-listed optimal open loop, or the worst over all of them.
     distance : array, optional
 
@@ -839,8 +839,8 @@ def strong_turnpike_constant(solution: Solution, orbit, eps, *, horizons=None, s
     (1, 1, 2, 1, 2, 1, 2, 1, 2)
     """
     _require_solution(solution, linear_only=False)
-    if trajectories not in ("first", "all"):
-        raise ValueError(f"trajectories={trajectories!r}: expected 'first' or 'all'")
+    if ties not in ("first", "all"):
+        raise ValueError(f"ties={ties!r}: expected 'first' or 'all'")
     system = solution.system
     eps = _check_eps(eps)
     near = _distance(system, orbit, distance) <= eps
@@ -852,7 +852,7 @@ def strong_turnpike_constant(solution: Solution, orbit, eps, *, horizons=None, s
     per, best = [], None
     last_increase = hs[0]
     for n in hs:
-        if trajectories == "first":
+        if ties == "first":
             paths, ok = _first_paths(solution, n)
             out = n - near[paths].sum(axis=0)
         else:
@@ -874,7 +874,7 @@ def strong_turnpike_constant(solution: Solution, orbit, eps, *, horizons=None, s
         raise ValueError("no feasible (state, horizon) to check")
     return StrongTurnpikeReport(constant=best[0], state=system.states[best[1]], horizon=best[2],
                                 per_horizon=tuple(per), horizons=tuple(hs), last_increase=last_increase,
-                                eps=eps, trajectories=trajectories)
+                                eps=eps, ties=ties)
 
 
 # ============================================================ identities
@@ -887,7 +887,7 @@ def _argmax(values) -> int:
     return best if len(values) else -1
 
 
-def rotated_cost_functional(system: FiniteSystem, x, inputs, mean_cost, storage) -> IdentityReport:
+def rotated_cost_functional(system: FiniteSystem, x, inputs, l_star, storage) -> IdentityReport:
     """Lemma 'Rotated cost functional', eq. (rcf), for one input sequence.
 
     ``J~_N(x, u) = J_N(x, u) - (N+1)/2 l* + lambda(x) - (1/N) sum_{k=1}^N lambda(x_u(k, x))``
@@ -914,7 +914,7 @@ def rotated_cost_functional(system: FiniteSystem, x, inputs, mean_cost, storage)
     if N == 0:
         raise ValueError("inputs is empty: the rotated cost functional needs N >= 1 inputs")
     arith = system.arithmetic
-    l_star = arith.number(mean_cost, f"mean_cost={mean_cost!r}")
+    l_star = arith.number(l_star, f"l_star={l_star!r}")
     lam = _storage(system, storage)
     states, _ = trajectory(system, x, inputs)
     rot = rotated_costs(system, l_star, storage)
@@ -930,7 +930,7 @@ def rotated_cost_functional(system: FiniteSystem, x, inputs, mean_cost, storage)
                           lhs=lhs, rhs=rhs, difference=lhs - rhs, state=x, horizon=N, checked=1)
 
 
-def dynamic_programming_principle(solution: Solution, *, horizons=None, moves: str = "all") -> IdentityReport:
+def dynamic_programming_principle(solution: Solution, *, horizons=None, ties: str = "all") -> IdentityReport:
     """Lemma 'Dynamic programming principle', eq. (dpp), at every state and horizon.
 
     ``V_N(x) = l(x, mu_N(x)) + (N-1)/N V_{N-1}(f(x, mu_N(x)))`` (``V_0 = 0``)
@@ -946,7 +946,7 @@ def dynamic_programming_principle(solution: Solution, *, horizons=None, moves: s
         Linear discount.
     horizons : iterable of int, optional
         Default ``1..solution.horizon``.
-    moves : {"first", "all"}
+    ties : {"first", "all"}
         Check equality at the first-listed optimal input only, or at every
         input the solution marks optimal.
 
@@ -964,8 +964,8 @@ def dynamic_programming_principle(solution: Solution, *, horizons=None, moves: s
     True
     """
     _require_solution(solution)
-    if moves not in ("first", "all"):
-        raise ValueError(f"moves={moves!r}: expected 'first' or 'all'")
+    if ties not in ("first", "all"):
+        raise ValueError(f"ties={ties!r}: expected 'first' or 'all'")
     system = solution.system
     arith = system.arithmetic
     deg = np.diff(system.indptr)
@@ -977,7 +977,7 @@ def dynamic_programming_principle(solution: Solution, *, horizons=None, moves: s
         cand = system.costs + c * np.take(prev, system.heads)
         Vrep = np.repeat(V, deg)
         both = isfinite(Vrep) & isfinite(cand)
-        if moves == "all":
+        if ties == "all":
             opt = solution.optimal_mask(N)
         else:
             pol = solution.policy(N)
@@ -1022,7 +1022,7 @@ def _shift_data(system):
     return system.costs.min(), system.costs.max()
 
 
-def uniform_bound(solution: Solution, orbit, storage, *, horizons=None, mean_cost=None) -> UniformBoundReport:
+def uniform_bound(solution: Solution, orbit, storage, *, horizons=None, l_star=None) -> UniformBoundReport:
     """Lemma 'Uniform bound from reachability' at every state that reaches the orbit.
 
     ``V_N(x) - (N+1)/2 l* + lambda(x) + bar_lambda <= C(M)`` for all ``N``,
@@ -1057,7 +1057,7 @@ def uniform_bound(solution: Solution, orbit, storage, *, horizons=None, mean_cos
     _require_solution(solution)
     system = solution.system
     arith = system.arithmetic
-    l_star = _mean_cost(system, orbit, mean_cost)
+    l_star = _resolve_l_star(system, orbit, l_star)
     lam = _storage(system, storage)
     p_star = len(orbit.states)
     M = steps_to_orbit(system, orbit)
@@ -1085,7 +1085,7 @@ def uniform_bound(solution: Solution, orbit, storage, *, horizons=None, mean_cos
     out = arith.output
     steps = {x: (int(M[j]) if M[j] >= 0 else None) for j, x in enumerate(system.states)}
     return UniformBoundReport(holds=bool(holds), slack=out(slack), state=system.states[i], horizon=N, lhs=out(lhs),
-                              bound=out(bound), steps=steps, mean_cost=out(l_star), l_min=out(l_min),
+                              bound=out(bound), steps=steps, l_star=out(l_star), l_min=out(l_min),
                               l_max=out(l_max), bar_lambda=out(bl), shifted_mean_cost=out(shifted), checked=checked)
 
 
@@ -1093,8 +1093,8 @@ def _C_of(M, l_star, l_min, l_max, bl, p_star):
     return M * (l_max - l_star) + 2 * bl + (l_star - l_min) * p_star
 
 
-def recursive_feasibility(solution: Solution, orbit, storage, *, C=None, initial_states=None, mean_cost=None,
-                          M_prime: int | None = None, moves: str = "first") -> FeasibilityReport:
+def recursive_feasibility(solution: Solution, orbit, storage, *, C=None, initial_states=None, l_star=None,
+                          M_prime: int | None = None, ties: str = "first") -> FeasibilityReport:
     """The set ``X_pi(C, N0)`` of eq. (Xpi) and its positive invariance under ``mu_N^beta``.
 
     Theorem 'Weak turnpike property': for ``C > C(M')`` there is ``N0`` such
@@ -1115,7 +1115,7 @@ def recursive_feasibility(solution: Solution, orbit, storage, *, C=None, initial
     ----------
     solution : Solution
         Linear discount.
-    orbit, storage, mean_cost
+    orbit, storage, l_star
         ``Pi*``, ``lambda``, ``l*``.
     C : number, optional
         Default ``C_0 = C(M'' + M')`` of Corollary 'Recursive feasibility'.
@@ -1129,7 +1129,7 @@ def recursive_feasibility(solution: Solution, orbit, storage, *, C=None, initial
         a plain system with the discrete distance the assumption (for
         ``kappa < 1``) asks for a walk from each orbit state back to itself
         along the orbit's transitions.
-    moves : {"first", "all"}
+    ties : {"first", "all"}
         ``mu_N`` is the first-listed optimal input, or every optimal first input.
 
     Returns
@@ -1149,11 +1149,11 @@ def recursive_feasibility(solution: Solution, orbit, storage, *, C=None, initial
     (1, (-1, 0, 1), True)
     """
     _require_solution(solution)
-    if moves not in ("first", "all"):
-        raise ValueError(f"moves={moves!r}: expected 'first' or 'all'")
+    if ties not in ("first", "all"):
+        raise ValueError(f"ties={ties!r}: expected 'first' or 'all'")
     system = solution.system
     arith = system.arithmetic
-    l_star = _mean_cost(system, orbit, mean_cost)
+    l_star = _resolve_l_star(system, orbit, l_star)
     lam = _storage(system, storage)
     p_star = len(orbit.states)
     M = steps_to_orbit(system, orbit)
@@ -1189,7 +1189,7 @@ def recursive_feasibility(solution: Solution, orbit, storage, *, C=None, initial
     # moves per horizon: CSR positions of mu_N (first-listed) or of every optimal first input
     moves_of = []
     for N in range(1, Nmax + 1):
-        if moves == "first":
+        if ties == "first":
             pol = solution.policy(N)
             moves_of.append(pol[pol >= 0])
         else:
@@ -1218,7 +1218,7 @@ def recursive_feasibility(solution: Solution, orbit, storage, *, C=None, initial
     out = arith.output
     return FeasibilityReport(C=out(C), C_M_prime=out(C_Mp), premise=bool(C > C_Mp), M_prime=M_prime, M_second=M2,
                              horizons=tuple(range(1, Nmax + 1)), invariant=tuple(invariant), least_N0=least,
-                             members=members, initial_contained=contained, violation=violation, moves=moves)
+                             members=members, initial_contained=contained, violation=violation, ties=ties)
 
 
 # ============================================================ asymptotic statements
@@ -1229,7 +1229,7 @@ def _zero_from(rows, tol=0):
     return rows[k].horizon if k < len(rows) else None
 
 
-def almost_optimal_candidate(solution: Solution, mean_cost, *, horizons=None, states=None) -> HorizonReport:
+def almost_optimal_candidate(solution: Solution, l_star, *, horizons=None, states=None) -> HorizonReport:
     """Empirical ``delta`` of Lemma 'Almost optimal candidate solution', eq. (V_N_diff).
 
     Per horizon ``N``: ``delta(N) = max_x [V_{N+1}(x) - N/(N+1) V_N(x) - l*]``
@@ -1243,7 +1243,7 @@ def almost_optimal_candidate(solution: Solution, mean_cost, *, horizons=None, st
     ----------
     solution : Solution
         Linear discount, horizon ``>= max(horizons) + 1``.
-    mean_cost : number or Orbit
+    l_star : number or Orbit
         ``l*``.
 
     Returns
@@ -1262,7 +1262,7 @@ def almost_optimal_candidate(solution: Solution, mean_cost, *, horizons=None, st
     _require_solution(solution)
     system = solution.system
     arith = system.arithmetic
-    l_star = _l_star(system, mean_cost)
+    l_star = _l_star(system, l_star)
     idx = _states_index(system, states)
     rows = []
     for N in _horizons(solution, horizons, hi=solution.horizon - 1):
@@ -1279,8 +1279,8 @@ def almost_optimal_candidate(solution: Solution, mean_cost, *, horizons=None, st
                          "max_x V_{N+1}(x) - N/(N+1) V_N(x) - l*", tuple(rows), _zero_from(rows))
 
 
-def average_performance(solution: Solution, mean_cost, *, horizons=None, states=None,
-                        tie_break: str = "first") -> HorizonReport:
+def average_performance(solution: Solution, l_star, *, horizons=None, states=None,
+                        ties: str = "first") -> HorizonReport:
     """Empirical ``delta(N)`` of Theorem 'Asymptotic average performance', eq. (performance).
 
     Per horizon ``N``: ``max_x J_inf^av(x, mu_N) - l*`` over ``states``
@@ -1295,10 +1295,10 @@ def average_performance(solution: Solution, mean_cost, *, horizons=None, states=
     Parameters
     ----------
     solution : Solution
-    mean_cost : number or Orbit
+    l_star : number or Orbit
         ``l*``.
     horizons, states : optional
-    tie_break : {"first", "all"}
+    ties : {"first", "all"}
         ``"all"``: the worst ``J_av`` over every selection of optimal inputs.
 
     Returns
@@ -1321,7 +1321,7 @@ def average_performance(solution: Solution, mean_cost, *, horizons=None, states=
     _require_solution(solution, linear_only=False)
     system = solution.system
     arith = system.arithmetic
-    l_star = _l_star(system, mean_cost)
+    l_star = _l_star(system, l_star)
     hs = _horizons(solution, horizons)
     if states is None:
         feasible = np.ones(system.n_states, dtype=bool)
@@ -1336,9 +1336,9 @@ def average_performance(solution: Solution, mean_cost, *, horizons=None, states=
     for N in hs:
         best = None
         for i in idx:
-            cl = closed_loop(system, system.states[i], horizon=N, steps=0, solution=solution, mean_cost=l_star,
-                             tie_break=tie_break)
-            J = cl.selections.worst if tie_break == "all" else cl.average_cost
+            cl = closed_loop(system, system.states[i], horizon=N, steps=0, solution=solution, l_star=l_star,
+                             ties=ties)
+            J = cl.selections.worst if ties == "all" else cl.average_cost
             d = J - l_star
             if best is None or d > best[0]:
                 best = (d, i)
@@ -1353,8 +1353,8 @@ def _rotated_system(system, rot):
                                     atol=system.arithmetic.atol, rtol=system.arithmetic.rtol)
 
 
-def practical_stability(solution: Solution, orbit, storage, *, horizons=None, states=None, mean_cost=None,
-                        eps=0.5, moves: str = "first", distance=None) -> StabilityReport:
+def practical_stability(solution: Solution, orbit, storage, *, horizons=None, states=None, l_star=None,
+                        eps=0.5, ties: str = "first", distance=None) -> StabilityReport:
     """Theorem 'Practical asymptotic stability': empirical ``delta_1(N)`` and closed-loop stability.
 
     ``delta_1(N) = max_x [V~_N(y) - V~_N(x) + l~(x, mu_N(x))]``, ``y = f(x, mu_N(x))``,
@@ -1377,7 +1377,7 @@ def practical_stability(solution: Solution, orbit, storage, *, horizons=None, st
     ----------
     solution : Solution
         Linear discount.
-    orbit, storage, mean_cost
+    orbit, storage, l_star
         ``Pi*``, ``lambda``, ``l*``.
     horizons : optional
         Default ``1..solution.horizon``.
@@ -1385,7 +1385,7 @@ def practical_stability(solution: Solution, orbit, storage, *, horizons=None, st
         The set ``S`` (e.g. :attr:`FeasibilityReport.members`); default every
         state with a feasible problem for every horizon.
     eps : float
-    moves : {"first", "all"}
+    ties : {"first", "all"}
         ``delta_1`` at the first-listed feedback, or the worst over every
         optimal first input (the closed loops follow the first-listed rule).
     distance : array, optional
@@ -1409,12 +1409,12 @@ def practical_stability(solution: Solution, orbit, storage, *, horizons=None, st
     from .closed_loop import closed_loop
 
     _require_solution(solution)
-    if moves not in ("first", "all"):
-        raise ValueError(f"moves={moves!r}: expected 'first' or 'all'")
+    if ties not in ("first", "all"):
+        raise ValueError(f"ties={ties!r}: expected 'first' or 'all'")
     system = solution.system
     arith = system.arithmetic
     eps = _check_eps(eps)
-    l_star = _mean_cost(system, orbit, mean_cost)
+    l_star = _resolve_l_star(system, orbit, l_star)
     rot = rotated_costs(system, l_star, storage)
     near = _distance(system, orbit, distance) <= eps
     hs = _horizons(solution, horizons)
@@ -1432,7 +1432,7 @@ def practical_stability(solution: Solution, orbit, storage, *, horizons=None, st
         Vt = rsol.values(N)
         in_S = np.zeros(system.n_states, dtype=bool)
         in_S[idx] = True
-        if moves == "first":
+        if ties == "first":
             pol = solution.policy(N)
             pos = pol[pol >= 0]
         else:
@@ -1453,7 +1453,7 @@ def practical_stability(solution: Solution, orbit, storage, *, horizons=None, st
                 break
         if reason is None:
             for i in idx:
-                cl = closed_loop(system, system.states[i], horizon=N, steps=0, solution=solution, mean_cost=l_star)
+                cl = closed_loop(system, system.states[i], horizon=N, steps=0, solution=solution, l_star=l_star)
                 if not all(near[q] for q in cl.cycle.positions):
                     reason = (N, system.states[i], f"the closed loop ends in a cycle {cl.cycle.states} off the orbit")
                     break

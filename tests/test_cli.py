@@ -98,7 +98,7 @@ def test_solve_errors(capsys, csv_file):
 def test_orbit(capsys, csv_file):
     code, out, _ = run(capsys, "orbit", csv_file, "--json")
     data = json.loads(out)
-    assert data["mean_cost"] == "3/4" and data["period"] == 2 and data["margin"] == "1/4"
+    assert data["l_star"] == "3/4" and data["period"] == 2 and data["margin"] == "1/4"
     assert data["states"] == [0, 1]
     code, out, _ = run(capsys, "orbit", csv_file)
     assert "strictly dissipative" in out

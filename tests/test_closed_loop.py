@@ -130,7 +130,7 @@ def test_closed_loop_equals_re_solving_by_enumeration(system, N, discount, data)
     x0 = data.draw(st.sampled_from(system.states))
     p = data.draw(st.integers(1, N))
     steps = 3 * system.n_states * p + 2
-    r = closed_loop(system, x0, horizon=N, discount=discount, steps=steps, apply=p, mean_cost=0)
+    r = closed_loop(system, x0, horizon=N, discount=discount, steps=steps, apply=p, l_star=0)
     ref = bf_closed_loop(system, system.index(x0), N, discount, steps, p)
     assert list(r.positions) == ref
     assert r.inputs == tuple(system.inputs[q] for q in ref)
@@ -166,7 +166,7 @@ def test_average_cost_is_at_least_l_star_and_independent_of_steps(system, N, dis
 def test_tie_break_all_bounds_every_selection(system, N, discount, data):
     x0 = data.draw(st.sampled_from(system.states))
     p = data.draw(st.integers(1, N))
-    r = closed_loop(system, x0, horizon=N, discount=discount, steps=0, apply=p, tie_break="all", mean_cost=0)
+    r = closed_loop(system, x0, horizon=N, discount=discount, steps=0, apply=p, ties="all", l_star=0)
     b = r.selections
     assert isinstance(b.best, Fraction) and isinstance(b.worst, Fraction)
     assert b.best <= r.average_cost <= b.worst
@@ -212,7 +212,7 @@ def test_p_step_equals_applying_open_loop_blocks_by_hand(system, N, discount, da
     p = data.draw(st.integers(1, N))
     sol = solve(system, N, discount)
     steps = 4 * p + 3
-    r = closed_loop(system, x0, horizon=N, steps=steps, apply=p, solution=sol, mean_cost=0)
+    r = closed_loop(system, x0, horizon=N, steps=steps, apply=p, solution=sol, l_star=0)
     states, inputs, x = [x0], [], x0
     while len(inputs) < steps:
         xs, us = sol.open_loop(x, N)
@@ -232,8 +232,8 @@ def test_accumulated_and_transient_costs_for_any_T(system, N, data):
     x0 = data.draw(st.sampled_from(system.states))
     p = data.draw(st.integers(1, N))
     l_star = Fraction(data.draw(st.integers(0, 8)), 3)
-    r = closed_loop(system, x0, horizon=N, steps=3, apply=p, mean_cost=l_star, discount="linear")
-    long = closed_loop(system, x0, horizon=N, steps=60, apply=p, mean_cost=l_star, discount="linear")
+    r = closed_loop(system, x0, horizon=N, steps=3, apply=p, l_star=l_star, discount="linear")
+    long = closed_loop(system, x0, horizon=N, steps=60, apply=p, l_star=l_star, discount="linear")
     for T in range(61):
         J = sum(long.costs[:T], Fraction(0))
         assert r.accumulated_cost(T) == J
@@ -252,8 +252,8 @@ def test_motivating_example_closed_loops(N):
     lin = solve(system, 30, "linear")
     und = solve(system, 30, "undiscounted")
     orbit_states = (0, 1)
-    r_lin = closed_loop(system, -1, horizon=N, steps=8, solution=lin, tie_break="all")
-    r_und = closed_loop(system, -1, horizon=N, steps=8, solution=und, tie_break="all")
+    r_lin = closed_loop(system, -1, horizon=N, steps=8, solution=lin, ties="all")
+    r_und = closed_loop(system, -1, horizon=N, steps=8, solution=und, ties="all")
     assert r_lin.l_star == Fraction(3, 4) and r_lin.optimal_period == 2
     if N == 1:  # the tie at -1: first-listed waits, other selections reach the orbit
         for r in (r_lin, r_und):
@@ -270,7 +270,7 @@ def test_motivating_example_closed_loops(N):
     else:
         assert r_und.states == r_lin.states and r_und.average_cost == Fraction(3, 4)
     # p*-step MPC (Mueller and Gruene's nu_N) reaches the orbit for every N >= 2
-    nu = closed_loop(system, -1, horizon=N, steps=8, solution=und, apply=2, tie_break="all")
+    nu = closed_loop(system, -1, horizon=N, steps=8, solution=und, apply=2, ties="all")
     assert nu.average_cost == Fraction(3, 4) == nu.selections.worst
     assert nu.states[-2:] in ((0, 1), (1, 0))
 
@@ -295,9 +295,9 @@ def test_switch_equals_two_closed_loops(system, N, t_switch, data):
     other = FiniteSystem.from_arrays(system.tails, system.heads, np.array(new_costs, dtype=object),
                                      input=system.inputs, labels=system.states, exact=True)
     steps = t_switch + 12
-    r = closed_loop(system, x0, horizon=N, steps=steps, apply=p, switch=(t_switch, other), tie_break="all")
-    before = closed_loop(system, x0, horizon=N, steps=t_switch, apply=p, mean_cost=0)
-    after = closed_loop(other, before.states[-1], horizon=N, steps=12, apply=p, tie_break="all")
+    r = closed_loop(system, x0, horizon=N, steps=steps, apply=p, switch=(t_switch, other), ties="all")
+    before = closed_loop(system, x0, horizon=N, steps=t_switch, apply=p, l_star=0)
+    after = closed_loop(other, before.states[-1], horizon=N, steps=12, apply=p, ties="all")
     assert r.states == before.states + after.states[1:]
     assert r.costs == before.costs + after.costs
     assert r.average_cost == after.average_cost and r.l_star == after.l_star
@@ -325,7 +325,7 @@ def test_horizon_sweep_matches_closed_loops_with_one_solve_per_discount(monkeypa
     monkeypatch.setattr(cl_module, "solve", lambda *a, **k: calls.append(a) or real(*a, **k))
     table = horizon_sweep(system, -1, range(1, 13), T0=25)
     assert len(calls) == 2 and {c[1] for c in calls} == {12}
-    assert list(table["scheme"]) == ["undiscounted"] * 12 + ["linear"] * 12 + ["p*-step"] * 12
+    assert list(table["scheme"]) == ["undiscounted"] * 12 + ["linear"] * 12 + ["pstep"] * 12
     monkeypatch.setattr(cl_module, "solve", real)
     for row in table:
         N, p = int(row["horizon"]), int(row["apply"])
@@ -343,19 +343,19 @@ def test_horizon_sweep_custom_schemes_all_and_infeasible():
     system = FiniteSystem.from_transitions([("a", 0, "b", 1), ("b", 0, "c", 0), ("c", 0, "a", 2), ("c", 1, "d", 0),
                                             ("d", 0, "d", 5)])
     t = horizon_sweep(system, "a", [1, 2, 3], [{"name": "lin", "discount": "linear"}, ("e", HALF, 2)],
-                      mean_cost=Fraction(1), p=3, tie_break="all")
+                      l_star=Fraction(1), p=3, ties="all")
     assert list(t["status"]) == ["ok"] * 3 + ["apply>horizon", "ok", "ok"]
     assert t[0]["best_excess"] <= t[0]["excess"] <= t[0]["worst_excess"]
     dead = FiniteSystem.from_transitions([("a", 0, "b", 0), ("b", 0, "c", 0), ("c", 0, "a", 0), ("a", 1, "z", -5)],
                                          states=["a", "b", "c", "z"])
-    t = horizon_sweep(dead, "a", [1, 2], [("lin", "linear", 1)], mean_cost=0, p=1)
+    t = horizon_sweep(dead, "a", [1, 2], [("lin", "linear", 1)], l_star=0, p=1)
     assert list(t["status"]) == ["infeasible", "ok"]
     with pytest.raises(ValueError, match="p\\* is unknown"):
-        horizon_sweep(system, "a", [3], mean_cost=1)
+        horizon_sweep(system, "a", [3], l_star=1)
     with pytest.raises(ValueError, match="horizons is empty"):
-        horizon_sweep(system, "a", [], mean_cost=1)
+        horizon_sweep(system, "a", [], l_star=1)
     with pytest.raises(TypeError, match="scheme #0"):
-        horizon_sweep(system, "a", [1], ["linear"], mean_cost=1)
+        horizon_sweep(system, "a", [1], ["linear"], l_star=1)
 
 
 # ------------------------------------------------------------------ errors
@@ -365,8 +365,8 @@ def test_errors_name_the_offending_item():
         closed_loop(system, -1, horizon=2, steps=3, apply=3)
     with pytest.raises(ValueError, match="unknown state 7"):
         closed_loop(system, 7, horizon=2, steps=3)
-    with pytest.raises(ValueError, match="tie_break='some'"):
-        closed_loop(system, -1, horizon=2, steps=3, tie_break="some")
+    with pytest.raises(ValueError, match="ties='some'"):
+        closed_loop(system, -1, horizon=2, steps=3, ties="some")
     with pytest.raises(ValueError, match="steps=-1"):
         closed_loop(system, -1, horizon=2, steps=-1)
     with pytest.raises(TypeError, match="steps=2.0"):
@@ -384,11 +384,11 @@ def test_errors_name_the_offending_item():
         closed_loop(system, -1, horizon=2, steps=3, switch=other)
     with pytest.raises(ValueError, match="float mode but the original is in exact mode"):
         closed_loop(system, -1, horizon=2, steps=3, switch=(1, motivating_example(0.5)))
-    r = closed_loop(system, -1, horizon=2, steps=3, mean_cost=1)
+    r = closed_loop(system, -1, horizon=2, steps=3, l_star=1)
     with pytest.raises(ValueError, match="p is unknown"):
         r.transient_performance()
     with pytest.raises(TypeError, match="float"):
-        closed_loop(system, -1, horizon=2, steps=3, mean_cost=0.5)
+        closed_loop(system, -1, horizon=2, steps=3, l_star=0.5)
 
 
 def test_infeasibility_names_state_and_time():
@@ -396,18 +396,18 @@ def test_infeasibility_names_state_and_time():
     system = FiniteSystem.from_transitions([("a", 0, "b", 0), ("b", 0, "c", 0), ("c", 0, "d", 0)],
                                            states=["a", "b", "c", "d"])
     with pytest.raises(ValueError, match="length N=2 from state 'c' reached at time t=2"):
-        closed_loop(system, "a", horizon=2, steps=5, mean_cost=0)
+        closed_loop(system, "a", horizon=2, steps=5, l_star=0)
     with pytest.raises(ValueError, match="from state 'c' reached at time t=2"):
-        closed_loop(system, "a", horizon=2, steps=5, mean_cost=0, apply=2)
+        closed_loop(system, "a", horizon=2, steps=5, l_star=0, apply=2)
     with pytest.raises(ValueError, match="from state 'a' reached at time t=0"):
-        closed_loop(system, "a", horizon=4, steps=5, mean_cost=0)
-    # tie_break="all": some selection reaches the infeasible state
+        closed_loop(system, "a", horizon=4, steps=5, l_star=0)
+    # ties="all": some selection reaches the infeasible state
     branch = FiniteSystem.from_transitions([("a", 0, "a", 1), ("a", 1, "b", 1), ("b", 0, "c", 0), ("b", 1, "a", 0)],
                                            states=["a", "b", "c"])
-    r = closed_loop(branch, "a", horizon=1, steps=3, mean_cost=0)
+    r = closed_loop(branch, "a", horizon=1, steps=3, l_star=0)
     assert r.states == ("a",) * 4
     with pytest.raises(ValueError, match="from state 'c' reached at time t=2"):
-        closed_loop(branch, "a", horizon=1, steps=3, mean_cost=0, tie_break="all")
+        closed_loop(branch, "a", horizon=1, steps=3, l_star=0, ties="all")
 
 
 @brute_settings(30)
@@ -421,9 +421,9 @@ def test_dead_ends_raise_exactly_when_enumeration_does(system, N, data):
         ref = None
     if ref is None:
         with pytest.raises(ValueError, match="closed loop infeasible"):
-            closed_loop(system, x0, horizon=N, steps=steps, mean_cost=0)
+            closed_loop(system, x0, horizon=N, steps=steps, l_star=0)
     else:
-        assert list(closed_loop(system, x0, horizon=N, steps=steps, mean_cost=0).positions) == ref
+        assert list(closed_loop(system, x0, horizon=N, steps=steps, l_star=0).positions) == ref
 
 
 def test_float_mode_random_systems_match_exact():
@@ -436,8 +436,8 @@ def test_float_mode_random_systems_match_exact():
         ex = FiniteSystem.from_arrays(src, tgt, cost.astype(object), input=np.tile(np.arange(3), n), exact=True)
         fl = FiniteSystem.from_arrays(src, tgt, cost.astype(float), input=np.tile(np.arange(3), n))
         for N, p in ((3, 1), (4, 2), (5, 5)):
-            a = closed_loop(ex, 0, horizon=N, steps=15, apply=p, tie_break="all")
-            b = closed_loop(fl, 0, horizon=N, steps=15, apply=p, tie_break="all")
+            a = closed_loop(ex, 0, horizon=N, steps=15, apply=p, ties="all")
+            b = closed_loop(fl, 0, horizon=N, steps=15, apply=p, ties="all")
             assert a.positions == b.positions
             assert math.isclose(b.average_cost, a.average_cost, abs_tol=1e-12)
             assert math.isclose(b.selections.worst, a.selections.worst, abs_tol=1e-12)
@@ -448,11 +448,11 @@ def test_tie_break_all_keeps_both_costs_of_parallel_optimal_blocks():
     # horizon 2, linear: x->a->x costs (1, 2) and x->b->x costs (0, 4) both have J_2 = 2; as 2-step
     # blocks x -> x they cost 3 and 4, so the selections' averages are 3/2 and 2
     system = FiniteSystem.from_transitions([("x", 0, "a", 1), ("x", 1, "b", 0), ("a", 0, "x", 2), ("b", 0, "x", 4)])
-    r = closed_loop(system, "x", horizon=2, steps=4, apply=2, tie_break="all")
+    r = closed_loop(system, "x", horizon=2, steps=4, apply=2, ties="all")
     assert r.states == ("x", "a", "x", "a", "x") and r.average_cost == Fraction(3, 2)
     assert (r.selections.best, r.selections.worst) == (Fraction(3, 2), 2)
     assert r.selections.best_cycle == r.selections.worst_cycle == ("x",)
-    one = closed_loop(system, "x", horizon=2, steps=4, apply=1, tie_break="all")
+    one = closed_loop(system, "x", horizon=2, steps=4, apply=1, ties="all")
     assert (one.selections.best, one.selections.worst) == (Fraction(3, 2), 2)
 
 

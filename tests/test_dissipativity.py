@@ -51,7 +51,7 @@ def simple_cycles(system):
 
 def brute_margin(system, orbit):
     """min over simple cycles leaving the orbit of (cost - l* length) / (# off-orbit transitions)."""
-    lstar = Fraction(orbit.mean_cost)
+    lstar = Fraction(orbit.l_star)
     on = set(orbit.positions)
     best = math.inf
     for c in simple_cycles(system):
@@ -63,7 +63,7 @@ def brute_margin(system, orbit):
 
 
 def check_rotated(system, cert):
-    lstar = Fraction(cert.mean_cost)
+    lstar = Fraction(cert.l_star)
     lam = cert.storage
     on = cert.on_orbit
     for p in range(system.n_transitions):
@@ -100,14 +100,14 @@ def test_margin_for_a_non_optimal_orbit(system, data):
     c = c[k:] + c[:k]
     states = tuple(system.states[system.tails[p]] for p in c)
     orb = Orbit(states=states, inputs=tuple(system.inputs[p] for p in c), positions=tuple(c),
-                mean_cost=Fraction(sum(Fraction(system.costs[p]) for p in c), len(c)), period=len(c),
+                l_star=Fraction(sum(Fraction(system.costs[p]) for p in c), len(c)), period=len(c),
                 minimal=True, unique=False, potential={}, critical=np.zeros(system.n_transitions, bool),
                 considered=np.ones(system.n_states, bool))
     cert = storage_function(system, orb)
     assert cert.margin == brute_margin(system, orb)
     check_rotated(system, cert)
-    lstar = optimal_orbit(system).mean_cost
-    if orb.mean_cost > lstar:
+    lstar = optimal_orbit(system).l_star
+    if orb.l_star > lstar:
         assert cert.margin < 0
 
 
@@ -119,7 +119,7 @@ def test_max_margin_is_optimal_against_lp(system):
     linprog = pytest.importorskip("scipy.optimize").linprog
     cert = storage_function(system)
     n, E = system.n_states, system.n_transitions
-    lstar = float(cert.mean_cost)
+    lstar = float(cert.l_star)
     on = cert.on_orbit
     cap = 100.0
     # variables: lambda_0..lambda_{n-1}, m; maximise m s.t. l - l* + lam(t) - lam(h) >= m [off orbit], m <= cap
@@ -142,7 +142,7 @@ def test_motivating_example_strictly_dissipative():
     s = motivating_example()
     cert = storage_function(s)
     assert cert.orbit.pairs == ((0, 1), (1, 0))
-    assert cert.mean_cost == Fraction(3, 4)
+    assert cert.l_star == Fraction(3, 4)
     assert cert.margin == Fraction(1, 4) and cert.strictly_dissipative
     check_rotated(s, cert)
     assert cert.rotated(s, 0, 1) == 0 and cert.rotated(s, -1, -1) == Fraction(1, 4)
@@ -161,7 +161,7 @@ def test_two_optimal_orbits_margin_zero():
     # w.r.t. the other optimal orbit the margin is 0 as well
     other = optimal_orbit(FiniteSystem.from_transitions([("a", 0, "b", 1), ("b", 0, "a", -1)]))
     o2 = Orbit(states=other.states, inputs=other.inputs, positions=(s.position_of("a", 0), s.position_of("b", 0)),
-               mean_cost=other.mean_cost, period=2, minimal=True, unique=False, potential={},
+               l_star=other.l_star, period=2, minimal=True, unique=False, potential={},
                critical=np.zeros(4, bool), considered=np.ones(2, bool))
     assert storage_function(s, o2).margin == 0
 
@@ -256,7 +256,7 @@ def test_local_controllability_of_a_non_minimal_orbit():
     # 8-shaped orbit a -> b -> a -> c -> a: closed walks of length 2 through every state
     s = FiniteSystem.from_transitions([("a", 0, "b", 0), ("b", 0, "a", 0), ("a", 1, "c", 0), ("c", 0, "a", 0)])
     pos = (s.position_of("a", 0), s.position_of("b", 0), s.position_of("a", 1), s.position_of("c", 0))
-    orb = Orbit(states=("a", "b", "a", "c"), inputs=(0, 0, 1, 0), positions=pos, mean_cost=0, period=4,
+    orb = Orbit(states=("a", "b", "a", "c"), inputs=(0, 0, 1, 0), positions=pos, l_star=0, period=4,
                 minimal=False, unique=False, potential={}, critical=np.zeros(4, bool),
                 considered=np.ones(3, bool))
     assert local_controllability_steps(s, orb) == 2

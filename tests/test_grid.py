@@ -148,7 +148,7 @@ def test_hand_example_x_plus_u():
     lstar = karp_min_mean(s.n_states, s.tails, s.heads, s.costs)
     assert lstar == pytest.approx(-0.5)
     ref = refine_orbit(s, [1])
-    assert ref.period == 1 and ref.gap == pytest.approx(ref.grid_mean_cost - ref.mean_cost)
+    assert ref.period == 1 and ref.gap == pytest.approx(ref.grid_mean_cost - ref.l_star)
 
 
 def test_inner_rule_matches_brute_force_and_inputs_are_admissible():

@@ -50,8 +50,8 @@ def test_matrices_are_the_exact_discretisation():
 def test_coarse_grid_orbit_period_and_upper_bound(osc):
     s, orbit = osc
     assert orbit.period == 6
-    assert orbit.mean_cost >= PAPER_LSTAR  # the inner rule's guarantee
-    assert orbit.mean_cost <= 0.85 * PAPER_LSTAR  # within 15 % on this coarse grid
+    assert orbit.l_star >= PAPER_LSTAR  # the inner rule's guarantee
+    assert orbit.l_star <= 0.85 * PAPER_LSTAR  # within 15 % on this coarse grid
     x = s.coordinates[list(orbit.states[:6])]
     step = max(s.spacing)
     for p in PAPER_ORBIT:  # every paper orbit point has a grid orbit point within one spacing
@@ -63,8 +63,8 @@ def test_refinement_recovers_paper_lstar(osc):
     ref = refine_orbit(s, orbit)
     assert ref.success and ref.max_violation < 1e-9
     assert ref.minimal_period == 6
-    assert abs(ref.mean_cost - PAPER_LSTAR) < 1e-6
-    assert ref.gap == pytest.approx(orbit.mean_cost - ref.mean_cost)
+    assert abs(ref.l_star - PAPER_LSTAR) < 1e-6
+    assert ref.gap == pytest.approx(orbit.l_star - ref.l_star)
     assert ref.gap > 0
     for p in PAPER_ORBIT:
         assert np.abs(ref.states - p).max(axis=1).min() < 1e-6
@@ -73,7 +73,7 @@ def test_refinement_recovers_paper_lstar(osc):
 def test_aligned_grid_contains_the_refined_orbit(osc_aligned):
     s, orbit = osc_aligned
     assert orbit.period == 6
-    assert abs(orbit.mean_cost - PAPER_LSTAR) < 1e-6
+    assert abs(orbit.l_star - PAPER_LSTAR) < 1e-6
     assert np.abs(s.input_values()).max() <= 0.1 + 1e-9
 
 
@@ -82,18 +82,18 @@ def test_undiscounted_mpc_stays_at_x01_for_n_mod_6_equal_3(osc):
     x01 = s.locate(oscillator_initial_states()["x0^1"])
     sol = solve(s, 27, "undiscounted")
     for N in (15, 21, 27):
-        cl = closed_loop(s, x01, horizon=N, discount="undiscounted", steps=30, solution=sol, mean_cost=orbit)
+        cl = closed_loop(s, x01, horizon=N, discount="undiscounted", steps=30, solution=sol, l_star=orbit)
         assert set(cl.states) == {x01}, N
-        assert cl.excess_average_cost == pytest.approx(s.state_costs[x01] - orbit.mean_cost)
+        assert cl.excess_average_cost == pytest.approx(s.state_costs[x01] - orbit.l_star)
     for N in (16, 18, 24):  # it leaves x0^1 and reaches the optimal grid orbit
-        cl = closed_loop(s, x01, horizon=N, discount="undiscounted", steps=30, solution=sol, mean_cost=orbit)
+        cl = closed_loop(s, x01, horizon=N, discount="undiscounted", steps=30, solution=sol, l_star=orbit)
         assert cl.excess_average_cost == pytest.approx(0, abs=1e-12), N
 
 
 def test_lde_mpc_reaches_the_optimal_grid_orbit_for_n_at_least_15(osc_aligned):
     s, orbit = osc_aligned
     x01 = s.locate(oscillator_initial_states()["x0^1"])
-    tab = horizon_sweep(s, x01, range(15, 31), schemes=[("linear", "linear", 1)], mean_cost=orbit)
+    tab = horizon_sweep(s, x01, range(15, 31), schemes=[("linear", "linear", 1)], l_star=orbit)
     assert np.all(tab["status"] == "ok")
     assert np.abs(tab["excess"]).max() < 1e-9
     # J^tr of LDE-MPC (Fig. 'tp': 1.4958 at N = 15, 1.4737 at N = 40..50); this coarse grid's
@@ -115,7 +115,7 @@ def test_growth_grid_contains_steady_state(growth):
     assert s.coordinates[i, 0] == xs
     assert np.all(5 * s.coordinates[s.tails, 0] ** 0.34 - s.coordinates[s.heads, 0] > 0)
     ref = refine_orbit(s, [i])
-    assert ref.mean_cost == pytest.approx(-math.log(5 * xs**0.34 - xs), abs=1e-12)
+    assert ref.l_star == pytest.approx(-math.log(5 * xs**0.34 - xs), abs=1e-12)
     assert abs(ref.gap) < 1e-12
 
 
@@ -128,7 +128,7 @@ def test_growth_n1_and_convergence_orders(growth):
     lin = solve(s, 100, "linear")
 
     def excess(sol, N, d):
-        return closed_loop(s, x0, horizon=N, discount=d, steps=100, solution=sol, mean_cost=lstar).excess_average_cost
+        return closed_loop(s, x0, horizon=N, discount=d, steps=100, solution=sol, l_star=lstar).excess_average_cost
 
     # N = 1: mu_1 drives x to the lower bound 0.1 (Fig. 'conv_speed': 0.685458831821469 for both)
     assert excess(und, 1, "undiscounted") == pytest.approx(0.685458831821469, rel=1e-6)
@@ -150,8 +150,8 @@ def test_orbit_points_put_the_continuous_orbit_on_a_coarse_grid():
     s = harmonic_oscillator(0.048, orbit_points=True)
     orbit = optimal_orbit(s)
     assert orbit.period == 6
-    assert abs(float(orbit.mean_cost) - (-0.20561567868961603)) < 1e-8
-    assert float(plain.mean_cost) > float(orbit.mean_cost) + 0.03  # the plain coarse grid is far above
+    assert abs(float(orbit.l_star) - (-0.20561567868961603)) < 1e-8
+    assert float(plain.l_star) > float(orbit.l_star) + 0.03  # the plain coarse grid is far above
     xy = s.coordinates[[s.index(x) for x in orbit.states]]
     # the two x_1 coordinates near -0.0128 differ by 3e-10 and merge into one grid point
     assert max(np.abs(xy - p).max(axis=1).min() for p in OSCILLATOR_REFINED_ORBIT) < 1e-9

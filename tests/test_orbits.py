@@ -92,7 +92,7 @@ def check_orbit_is_walk(system, orb):
 
 
 def check_certificate(system, orb):
-    lstar = Fraction(orb.mean_cost)
+    lstar = Fraction(orb.l_star)
     cons = orb.considered
     for p in range(system.n_transitions):
         t, h = int(system.tails[p]), int(system.heads[p])
@@ -118,8 +118,8 @@ def test_howard_matches_simple_cycles(system):
         return
     lstar = min(mean(system, c) for c in cycles)
     orb = optimal_orbit(system)
-    assert isinstance(orb.mean_cost, Fraction)
-    assert orb.mean_cost == lstar
+    assert isinstance(orb.l_star, Fraction)
+    assert orb.l_star == lstar
     assert mean(system, orb.positions) == lstar
     check_orbit_is_walk(system, orb)
     assert orb.minimal
@@ -144,7 +144,7 @@ def test_reachable_from_restricts(system, data):
     lstar = min(mean(system, c) for c in cycles)
     for method in ("howard", "karp"):
         orb = optimal_orbit(system, reachable_from=x0, method=method)
-        assert orb.mean_cost == lstar
+        assert orb.l_star == lstar
         assert all(system.index(x) in nodes for x in orb.states)
         assert set(np.flatnonzero(orb.considered)) <= nodes
         check_certificate(system, orb)
@@ -159,7 +159,7 @@ def test_karp_agrees_with_howard(system):
         return
     h = optimal_orbit(system)
     k = optimal_orbit(system, method="karp")
-    assert h.mean_cost == k.mean_cost
+    assert h.l_star == k.l_star
     assert h.unique == k.unique
     check_certificate(system, k)
     check_orbit_is_walk(system, k)
@@ -175,7 +175,7 @@ def test_orbit_costs_brute_force(system):
     assert list(oc.periods) == [1, 2, 3, 4]
     for p in range(1, P + 1):
         walks = closed_walks(system, p)
-        got = oc.mean_cost(p)
+        got = oc.at_period(p)
         if not walks:
             assert got == math.inf and oc.walks[p - 1] is None
             continue
@@ -197,8 +197,8 @@ def test_min_orbit_costs_is_lstar(system):
     if not simple_cycles(system):
         assert not finite
         return
-    assert min(finite) == optimal_orbit(system).mean_cost
-    assert oc.mean_cost(oc.best_period) == min(finite)
+    assert min(finite) == optimal_orbit(system).l_star
+    assert oc.at_period(oc.best_period) == min(finite)
 
 
 @settings(max_examples=60)
@@ -209,9 +209,9 @@ def test_float_agrees_with_exact(system):
     fs = FiniteSystem.from_transitions(system.transitions, states=list(system.states), exact=False)
     e, f = optimal_orbit(system), optimal_orbit(fs)
     fk = optimal_orbit(fs, method="karp")
-    assert isinstance(f.mean_cost, float)
-    assert abs(f.mean_cost - float(e.mean_cost)) < 1e-9
-    assert abs(fk.mean_cost - float(e.mean_cost)) < 1e-9
+    assert isinstance(f.l_star, float)
+    assert abs(f.l_star - float(e.l_star)) < 1e-9
+    assert abs(fk.l_star - float(e.l_star)) < 1e-9
     assert f.unique == e.unique
     if e.unique:
         assert f.positions == e.positions
@@ -238,7 +238,7 @@ def test_hundreds_of_random_systems_howard_karp_exact_and_float():
                     optimal_orbit(s, method="karp")
                 continue
             k = optimal_orbit(s, method="karp")
-            assert h.mean_cost == k.mean_cost if exact else abs(h.mean_cost - k.mean_cost) < 1e-9
+            assert h.l_star == k.l_star if exact else abs(h.l_star - k.l_star) < 1e-9
             assert h.unique == k.unique
             if h.unique:
                 assert h.positions == k.positions
@@ -251,7 +251,7 @@ def test_motivating_example():
     s = motivating_example()
     for method in ("howard", "karp"):
         orb = optimal_orbit(s, method=method)
-        assert orb.mean_cost == Fraction(3, 4)
+        assert orb.l_star == Fraction(3, 4)
         assert orb.period == 2
         assert orb.pairs == ((0, 1), (1, 0))
         assert orb.states == (0, 1) and orb.inputs == (1, 0)
@@ -263,7 +263,7 @@ def test_motivating_example():
     # float mode
     fs = motivating_example(0.5)
     f = optimal_orbit(fs)
-    assert f.mean_cost == pytest.approx(0.75) and f.pairs == ((0, 1), (1, 0))
+    assert f.l_star == pytest.approx(0.75) and f.pairs == ((0, 1), (1, 0))
 
 
 def test_negated_costs_give_maximum_mean_cycle():
@@ -271,26 +271,26 @@ def test_negated_costs_give_maximum_mean_cycle():
     neg = FiniteSystem.from_arrays(s.tails, s.heads, np.array([-c for c in s.costs], dtype=object),
                                    input=s.inputs, labels=s.states)
     orb = optimal_orbit(neg)
-    assert orb.mean_cost == -1 and orb.pairs in (((-1, -1),),)  # self-loop at -1 (mean 1) beats 3/4
+    assert orb.l_star == -1 and orb.pairs in (((-1, -1),),)  # self-loop at -1 (mean 1) beats 3/4
     negf = FiniteSystem.from_arrays(s.tails, s.heads, -np.asarray(s.costs, dtype=float), input=s.inputs,
                                     labels=s.states)
-    assert optimal_orbit(negf).mean_cost == -1.0
+    assert optimal_orbit(negf).l_star == -1.0
 
 
 def test_ties_two_optimal_orbits():
     # two self-loops of cost 0 and a 2-cycle of mean 0: three optimal orbits
     s = FiniteSystem.from_transitions([("a", 0, "a", 0), ("a", 1, "b", 1), ("b", 0, "a", -1), ("b", 1, "b", 0)])
     orb = optimal_orbit(s)
-    assert orb.mean_cost == 0 and not orb.unique
+    assert orb.l_star == 0 and not orb.unique
     assert orb.critical.all()
     assert orb.pairs == (("a", 0),)  # lowest-index core state, first-listed core transition
-    assert optimal_orbit(s, method="karp").mean_cost == 0
+    assert optimal_orbit(s, method="karp").l_star == 0
 
 
 def test_parallel_transitions_are_distinct_orbits():
     s = FiniteSystem.from_transitions([(0, "u", 1, 1), (0, "v", 1, 1), (1, 0, 0, 1)])
     orb = optimal_orbit(s)
-    assert orb.mean_cost == 1 and orb.inputs == ("u", 0) and not orb.unique
+    assert orb.l_star == 1 and orb.inputs == ("u", 0) and not orb.unique
     s2 = FiniteSystem.from_transitions([(0, "u", 1, 1), (0, "v", 1, 2), (1, 0, 0, 1)])
     o2 = optimal_orbit(s2)
     assert o2.unique and o2.inputs == ("u", 0)
@@ -301,7 +301,7 @@ def test_dead_ends_and_components():
     s = FiniteSystem.from_transitions([
         (0, 0, 1, -10), (1, 0, 2, -10), (0, 1, 3, 0), (3, 0, 4, 2), (4, 0, 3, 2), (5, 0, 5, 1)])
     orb = optimal_orbit(s)
-    assert orb.mean_cost == 1 and orb.states == (5,)
+    assert orb.l_star == 1 and orb.states == (5,)
     assert not orb.considered[s.index(2)] and not orb.considered[s.index(1)]
     assert optimal_orbit(s, reachable_from=0).states == (3, 4)
     with pytest.raises(ValueError, match="no cycle reachable from 1"):
@@ -321,7 +321,7 @@ def test_errors():
     with pytest.raises(ValueError, match="max_period"):
         orbit_costs(motivating_example(), 0)
     with pytest.raises(ValueError, match="outside"):
-        orbit_costs(motivating_example(), 2).mean_cost(3)
+        orbit_costs(motivating_example(), 2).at_period(3)
 
 
 def test_orbit_is_frozen_and_hashable():
@@ -343,7 +343,7 @@ def test_long_chain_and_big_float_system():
     cost = np.concatenate([np.zeros(n - 1), [1.0, 0.0]])
     s = FiniteSystem.from_arrays(src, dst, cost, input=np.concatenate([np.zeros(n - 1, int), [0, 1]]))
     orb = optimal_orbit(s)
-    assert orb.mean_cost == 0.0 and orb.period == n
+    assert orb.l_star == 0.0 and orb.period == n
     assert optimal_orbit(s, method="karp").period == n
     # random float system: Howard vs Karp
     rng = np.random.default_rng(0)
@@ -351,7 +351,7 @@ def test_long_chain_and_big_float_system():
     s = FiniteSystem.from_arrays(np.repeat(np.arange(m), d), rng.integers(0, m, m * d), rng.random(m * d),
                                  input=np.tile(np.arange(d), m))
     h, k = optimal_orbit(s), optimal_orbit(s, method="karp")
-    assert abs(h.mean_cost - k.mean_cost) < 1e-12
+    assert abs(h.l_star - k.l_star) < 1e-12
     if h.unique:
         assert h.positions == k.positions
 
@@ -440,7 +440,7 @@ def test_zero_tie_tolerance_float_system_converges():
     for method in ("howard", "karp"):
         orb = optimal_orbit(s, method=method)
         assert orb.period == 1  # the optimal steady state
-        assert abs(orb.mean_cost - loops.min()) <= 1e-12 * (1 + abs(loops.min()))
+        assert abs(orb.l_star - loops.min()) <= 1e-12 * (1 + abs(loops.min()))
     # random float costs of mixed magnitudes with a zero tolerance, against the exact answer
     rng = np.random.default_rng(7)
     for trial in range(20):
@@ -452,7 +452,7 @@ def test_zero_tie_tolerance_float_system_converges():
         ex = FiniteSystem.from_arrays(src, dst, np.array([Fraction(float(c)) for c in cost], dtype=object),
                                       input=np.tile(np.arange(d), n), exact=True)
         f, e = optimal_orbit(fs), optimal_orbit(ex)
-        assert abs(f.mean_cost - float(e.mean_cost)) <= 1e-12 * (1 + np.abs(cost).max())
+        assert abs(f.l_star - float(e.l_star)) <= 1e-12 * (1 + np.abs(cost).max())
 
 
 def test_howard_tolerance_is_documented():
@@ -467,7 +467,7 @@ def test_best_period_ignores_float_round_off():
     costs = [0.1, 0.2, 0.3]
     s = FiniteSystem.from_arrays([0, 1, 2], [1, 2, 0], costs, exact=False)
     oc = orbit_costs(s, 12)
-    vals = [oc.mean_cost(p) for p in (3, 6, 9, 12)]
+    vals = [oc.at_period(p) for p in (3, 6, 9, 12)]
     assert max(vals) - min(vals) < 1e-15
     assert oc.best_period == 3
     assert oc.tolerance > 0

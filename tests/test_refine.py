@@ -28,7 +28,7 @@ def test_refine_steady_state_of_a_shift_system():
     i = s.locate([0.4])
     ref = refine_orbit(s, [i])
     assert ref.success
-    assert ref.mean_cost == pytest.approx(0.0, abs=1e-10)
+    assert ref.l_star == pytest.approx(0.0, abs=1e-10)
     assert ref.states[0, 0] == pytest.approx(0.37, abs=1e-5)
     assert ref.grid_mean_cost == pytest.approx(2 * 0.03**2)
     assert ref.gap >= 0
@@ -100,7 +100,7 @@ def coarse():
 
 def test_lde_mpc_transient_matches_the_paper_where_the_grid_does_not(coarse):
     s, x1, ref, lin = coarse
-    cl = refine_closed_loop(s, x1, horizon=15, steps=42, solution=lin, mean_cost=ref)
+    cl = refine_closed_loop(s, x1, horizon=15, steps=42, solution=lin, l_star=ref)
     assert abs(cl.transient_performance(25) - PAPER_TP_LINEAR[15]) < 1e-6
     assert cl.optimal_period == 6 and abs(cl.l_star + 0.2056157) < 1e-7
     # the continuous loop settles on a 6-periodic orbit 0.0066 off the optimal one, J_av - l* = 2.35e-5
@@ -110,7 +110,7 @@ def test_lde_mpc_transient_matches_the_paper_where_the_grid_does_not(coarse):
     assert cl.max_violation < 1e-9
     from finite_empc.closed_loop import closed_loop
 
-    grid = closed_loop(s, s.locate(x1), horizon=15, steps=40, solution=lin, mean_cost=ref.mean_cost)
+    grid = closed_loop(s, s.locate(x1), horizon=15, steps=40, solution=lin, l_star=ref.l_star)
     assert float(grid.transient_performance(25, p=6)) - PAPER_TP_LINEAR[15] > 0.1  # the grid's transient error
 
 
@@ -119,8 +119,8 @@ def test_spread_seeds_find_the_lower_basin(coarse, N):
     """At N = 18 and 24 the grid's own plan refines to a worse local optimum at the first step; the
     grid's plans of nearby horizons find one lower by about 0.022, and the closed loop the paper's."""
     s, x1, ref, lin = coarse
-    one = refine_closed_loop(s, x1, horizon=N, steps=30, solution=lin, mean_cost=ref)
-    many = refine_closed_loop(s, x1, horizon=N, steps=30, solution=lin, mean_cost=ref, spread=6, spread_steps=1)
+    one = refine_closed_loop(s, x1, horizon=N, steps=30, solution=lin, l_star=ref)
+    many = refine_closed_loop(s, x1, horizon=N, steps=30, solution=lin, l_star=ref, spread=6, spread_steps=1)
     assert not one.reseeded and one.solves == 30
     assert many.reseeded and many.reseeded[0][0] == 0 and many.reseeded[0][2] > 0.02
     assert many.solves > one.solves
@@ -133,7 +133,7 @@ def test_period_horizon_seeds_recover_the_paper_for_p_step_mpc(coarse):
     the one seeded by the grid's horizon-6 plan, which gives Fig. 'tp''s 1.4737065 (as at N = 13)."""
     s, x1, ref, lin = coarse
     und = solve(s, 25, "undiscounted")
-    kw = dict(horizon=19, steps=30, discount="undiscounted", apply=6, solution=und, mean_cost=ref, spread=6)
+    kw = dict(horizon=19, steps=30, discount="undiscounted", apply=6, solution=und, l_star=ref, spread=6)
     plain = refine_closed_loop(s, x1, **kw)
     seeded = refine_closed_loop(s, x1, horizons=(6, 12, 99), **kw)  # 99 > solution.horizon: skipped
     assert abs(seeded.transient_performance(25) - 1.4737065346) < 1e-6
@@ -145,12 +145,12 @@ def test_period_horizon_seeds_recover_the_paper_for_p_step_mpc(coarse):
 
 def test_shift_seed_and_p_step(coarse):
     s, x1, ref, lin = coarse
-    cl = refine_closed_loop(s, x1, horizon=15, steps=30, solution=lin, mean_cost=ref, shift=True)
+    cl = refine_closed_loop(s, x1, horizon=15, steps=30, solution=lin, l_star=ref, shift=True)
     assert cl.solves == 2 * 30 - 1  # the shifted seed from the second step on
     assert abs(cl.transient_performance(25) - PAPER_TP_LINEAR[15]) < 1e-6
     und = solve(s, 13, "undiscounted")
     p = refine_closed_loop(s, x1, horizon=13, steps=30, discount="undiscounted", apply=6, solution=und,
-                           mean_cost=ref)
+                           l_star=ref)
     assert p.solves == 5 and p.apply == 6 and len(p.inputs) == 30
 
 
@@ -161,17 +161,17 @@ def test_bad_arguments_are_named(coarse):
     with pytest.raises(ValueError, match="spread=-1"):
         refine_closed_loop(s, x1, horizon=15, steps=3, spread=-1, solution=lin)
     with pytest.raises(ValueError, match="x0"):
-        refine_closed_loop(s, [0.0, 0.0, 0.0], horizon=15, steps=3, solution=lin, mean_cost=ref)
+        refine_closed_loop(s, [0.0, 0.0, 0.0], horizon=15, steps=3, solution=lin, l_star=ref)
     with pytest.raises(ValueError, match="discount"):
-        refine_closed_loop(s, x1, horizon=15, steps=3, discount="undiscounted", solution=lin, mean_cost=ref)
+        refine_closed_loop(s, x1, horizon=15, steps=3, discount="undiscounted", solution=lin, l_star=ref)
     with pytest.raises(ValueError, match="horizon 30 < horizon=40"):
-        refine_closed_loop(s, x1, horizon=40, steps=3, solution=lin, mean_cost=ref)
-    cl = refine_closed_loop(s, x1, horizon=3, steps=4, solution=lin, mean_cost=ref)
+        refine_closed_loop(s, x1, horizon=40, steps=3, solution=lin, l_star=ref)
+    cl = refine_closed_loop(s, x1, horizon=3, steps=4, solution=lin, l_star=ref)
     with pytest.raises(ValueError, match="T=5"):
         cl.accumulated_cost(5)
-    with pytest.raises(ValueError, match="mean_cost"):
-        refine_closed_loop(s, x1, horizon=3, steps=4, solution=lin, mean_cost=float("nan"))
-    assert refine_closed_loop(s, x1, horizon=3, steps=4, solution=lin, mean_cost=-0.2).optimal_period is None
+    with pytest.raises(ValueError, match="l_star"):
+        refine_closed_loop(s, x1, horizon=3, steps=4, solution=lin, l_star=float("nan"))
+    assert refine_closed_loop(s, x1, horizon=3, steps=4, solution=lin, l_star=-0.2).optimal_period is None
 
 
 # ------------------------------------------------------------------ open loops
@@ -204,7 +204,7 @@ def test_growth_model_loop_gives_the_papers_average_cost():
     s = economic_growth(1e-6, 1.2)
     xs = GROWTH_STEADY_STATE
     lstar = -math.log(5 * xs**0.34 - xs)
-    cl = refine_closed_loop(s, [1.0], horizon=5, steps=40, mean_cost=lstar)
+    cl = refine_closed_loop(s, [1.0], horizon=5, steps=40, l_star=lstar)
     assert cl.optimal_period is None
     assert cl.final_average_cost(1) - lstar == pytest.approx(0.0209843310438171, rel=1e-6)  # the paper
     assert abs(cl.costs[-1] - cl.costs[-2]) < 1e-9

@@ -118,7 +118,7 @@ def test_finite_systems_reject_impossible_options(kwargs):
 
 # ----------------------------------------------------------------- dissipative_systems
 def _check_planted(ex):
-    s, orbit, lstar, lam = ex.system, ex.orbit, ex.mean_cost, ex.storage
+    s, orbit, lstar, lam = ex.system, ex.orbit, ex.l_star, ex.storage
     p = orbit.period
     assert len(orbit.states) == len(orbit.inputs) == len(orbit.positions) == p
     # the orbit is a feasible p-periodic orbit (Definition 'Optimal periodic orbit')
@@ -162,10 +162,10 @@ def test_dissipative_systems_options(data):
     period = data.draw(st.integers(1, 3))
     exact = data.draw(st.booleans())
     ties = data.draw(st.booleans())
-    ex = data.draw(dissipative_systems(period=period, exact=exact, ties=ties, max_states=5, mean_cost=Fraction(1, 2),
+    ex = data.draw(dissipative_systems(period=period, exact=exact, ties=ties, max_states=5, l_star=Fraction(1, 2),
                                        parallel=False, self_loops=False, max_out_degree=2))
     _check_planted(ex)
-    assert ex.orbit.period == period and ex.system.exact == exact and ex.mean_cost == Fraction(1, 2)
+    assert ex.orbit.period == period and ex.system.exact == exact and ex.l_star == Fraction(1, 2)
     assert (ex.unique_up_to == 0) == ties
     on = set(ex.orbit.positions)
     for x, row in _rows(ex.system).items():
@@ -208,7 +208,7 @@ def test_non_minimal_orbits(ex):
 def test_dissipative_systems_shrink_to_small_systems_and_simple_costs():
     ex = find(dissipative_systems(period=3, max_states=7), lambda ex: ex.system.n_states >= 5)
     assert ex.system.n_states == 5
-    assert ex.mean_cost == 0
+    assert ex.l_star == 0
     assert ex.orbit.states == (0, 1, 2)  # identity labelling
     # integer parts of the rotated costs shrink to 1 and of the storage to 0: only the k/997 perturbations remain
     assert all(abs(v) < 1 for v in ex.storage.values())
@@ -218,7 +218,7 @@ def test_dissipative_systems_shrink_to_small_systems_and_simple_costs():
 
 
 @pytest.mark.parametrize("kwargs", [
-    dict(period=0), dict(period=4, max_states=3), dict(period=1, minimal=False), dict(mean_cost=0.5),
+    dict(period=0), dict(period=4, max_states=3), dict(period=1, minimal=False), dict(l_star=0.5),
     dict(exact=None), dict(max_rotated_cost=0), dict(min_states=6, max_states=5),
 ])
 def test_dissipative_systems_reject_bad_options(kwargs):

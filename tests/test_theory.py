@@ -65,7 +65,7 @@ def _cyclic_equal(a, b):
 @given(SYSTEMS)
 def test_planted_orbit_is_the_optimal_orbit(ex):
     orbit = optimal_orbit(ex.system)
-    assert orbit.mean_cost == ex.mean_cost, _shown(ex)
+    assert orbit.l_star == ex.l_star, _shown(ex)
     assert orbit.period == ex.orbit.period
     pairs = list(zip(ex.orbit.states, ex.orbit.inputs))
     assert _cyclic_equal(list(zip(orbit.states, orbit.inputs)), pairs), _shown(ex)
@@ -105,7 +105,7 @@ def test_rotated_cost_functional_holds_exactly_for_any_input_sequence(ex, data):
         u, y, _ = data.draw(st.sampled_from(s.transitions_from(cur)))
         inputs.append(u)
         cur = y
-    r = rotated_cost_functional(s, x, inputs, ex.mean_cost, ex.storage)
+    r = rotated_cost_functional(s, x, inputs, ex.l_star, ex.storage)
     assert r.holds and r.difference == 0, _shown(ex)
     # and the left side is the rotated cost of eq. (rot_cost) weighted by beta_N, computed here by hand
     states = [x]
@@ -188,7 +188,7 @@ def test_weak_turnpike_bound_over_all_optimal_trajectories_against_brute_force(e
     """Lemma 'Bounded rotated cost => weak turnpikes' on every optimal sequence (enumerated, N <= 5)."""
     on = set(zip(ex.orbit.states, ex.orbit.inputs))
     sol = solve(ex.system, 5)
-    r = weak_turnpike_bound(sol, ex.orbit, ex.storage, 0.5, trajectories="all")
+    r = weak_turnpike_bound(sol, ex.orbit, ex.storage, 0.5, ties="all")
     worst = 0.0
     for n in range(1, 6):
         for x in ex.system.states:
@@ -208,12 +208,12 @@ def test_uniform_bound_and_weak_turnpike_bound_hold(ex):
     sol = solve(ex.system, H)
     ub = uniform_bound(sol, ex.orbit, ex.storage)
     assert ub.holds and ub.slack <= 0, _shown(ex)
-    assert ub.shifted_mean_cost == ex.mean_cost - min(c for *_, c in ex.system.transitions)
+    assert ub.shifted_mean_cost == ex.l_star - min(c for *_, c in ex.system.transitions)
     assert all(m is not None for m in ub.steps.values())
     wt = weak_turnpike_bound(sol, ex.orbit, ex.storage, 0.5)
     assert wt.holds and wt.ratio <= 1, _shown(ex)
     assert wt.margin == ex.margin
-    assert weak_turnpike_bound(sol, ex.orbit, ex.storage, 0.5, trajectories="all", horizons=range(1, 9)).holds
+    assert weak_turnpike_bound(sol, ex.orbit, ex.storage, 0.5, ties="all", horizons=range(1, 9)).holds
 
 
 def test_uniform_bound_needs_the_cost_shift():
@@ -248,7 +248,7 @@ def test_strong_turnpike_constant_is_consistent(ex):
     for N in (1, H // 2, H):
         assert r.per_horizon[N - 1] == max(N - turnpike_count(sol, ex.orbit, x, N, 0.5).count
                                            for x in ex.system.states)
-    ra = strong_turnpike_constant(sol, ex.orbit, 0.5, trajectories="all")
+    ra = strong_turnpike_constant(sol, ex.orbit, 0.5, ties="all")
     assert ra.per_horizon == r.per_horizon  # ties=False: the optimal open loop is unique
 
 
@@ -274,7 +274,7 @@ def test_recursive_feasibility_within_the_range(ex):
     r = recursive_feasibility(sol, ex.orbit, ex.storage)
     l_max = max(c for *_, c in ex.system.transitions)
     # C(M'' + M') > C(M') needs l_max > l* (the paper's proof: "As M'' >= 1"); equal when every cost is l*
-    assert r.premise == (l_max > ex.mean_cost)
+    assert r.premise == (l_max > ex.l_star)
     assert r.least_N0 is not None, _shown(ex)
     assert r.initial_contained and set(r.members) == set(ex.system.states)
     # every state is a member for every N0, so invariance is trivial here; a smaller C makes it non-trivial
@@ -309,7 +309,7 @@ def test_lde_mpc_average_performance_reaches_l_star_exactly(ex):
         assert r.zero_from is not None and r.zero_from <= 4 * H - ex.orbit.period, \
             f"J_av - l* not 0 by N = {4 * H}: {r.values}; {_shown(ex)}"
     ZERO_FROM.append(r.zero_from)
-    d = almost_optimal_candidate(sol, ex.mean_cost, horizons=range(1, H))
+    d = almost_optimal_candidate(sol, ex.l_star, horizons=range(1, H))
     # the candidate-solution delta of eq. (V_N_diff) only -> 0; finite part: it is bounded by
     # (l_max - l_min) and its last value is no larger than the largest early one
     spread = max(c for *_, c in ex.system.transitions) - min(c for *_, c in ex.system.transitions)
@@ -374,7 +374,7 @@ def test_motivating_example_statements():
         assert turnpike_count(und, MOTIV_ORBIT, -1, N, 0.5).count == (N - 1 if N % 2 == 0 else N - 2)
     assert turnpike_count(lin, MOTIV_ORBIT, -1, 1, 0.5).worst_count == 0  # the N = 1 tie
     assert strong_turnpike_constant(lin, MOTIV_ORBIT, 0.5).constant == 1
-    assert weak_turnpike_bound(lin, MOTIV_ORBIT, MOTIV_STORAGE, 0.5, trajectories="all").holds
+    assert weak_turnpike_bound(lin, MOTIV_ORBIT, MOTIV_STORAGE, 0.5, ties="all").holds
     assert uniform_bound(lin, MOTIV_ORBIT, MOTIV_STORAGE).holds
     assert dynamic_programming_principle(lin).holds
     perf_lin = average_performance(lin, MOTIV_ORBIT)
@@ -409,8 +409,8 @@ def test_helpers_and_errors():
         turnpike_count(sol, PlantedOrbit((-1,), (0,), (1,), 0, 1, True), -1, 2, 0.5)
     with pytest.raises(TypeError, match="storage"):
         uniform_bound(sol, MOTIV_ORBIT, [0, 0, 0])
-    with pytest.raises(ValueError, match="trajectories"):
-        weak_turnpike_bound(sol, MOTIV_ORBIT, MOTIV_STORAGE, 0.5, trajectories="some")
+    with pytest.raises(ValueError, match="ties"):
+        weak_turnpike_bound(sol, MOTIV_ORBIT, MOTIV_STORAGE, 0.5, ties="some")
     with pytest.raises(TypeError, match="Solution"):
         uniform_bound(s, MOTIV_ORBIT, MOTIV_STORAGE)
     with pytest.raises(ValueError, match="exceeds"):
@@ -441,17 +441,17 @@ def test_statements_over_every_optimal_move_with_ties(ex):
     """With ties (ties=True), the 'all optimal moves' variants: DPP equality at every optimal first input, the
     weak-turnpike bound on every optimal trajectory, the invariance over every selection of mu_N."""
     sol = solve(ex.system, 10)
-    assert dynamic_programming_principle(sol, moves="all").holds
-    assert dynamic_programming_principle(sol, moves="first").holds
-    assert weak_turnpike_bound(sol, ex.orbit, ex.storage, 0.5, trajectories="all").holds
-    rf_all = recursive_feasibility(sol, ex.orbit, ex.storage, moves="all")
+    assert dynamic_programming_principle(sol, ties="all").holds
+    assert dynamic_programming_principle(sol, ties="first").holds
+    assert weak_turnpike_bound(sol, ex.orbit, ex.storage, 0.5, ties="all").holds
+    rf_all = recursive_feasibility(sol, ex.orbit, ex.storage, ties="all")
     rf_first = recursive_feasibility(sol, ex.orbit, ex.storage)
     assert rf_all.least_N0 is not None and rf_first.least_N0 is not None
     assert rf_first.least_N0 <= rf_all.least_N0  # invariant under every selection => under the first-listed one
-    ps_all = practical_stability(sol, ex.orbit, ex.storage, moves="all")
+    ps_all = practical_stability(sol, ex.orbit, ex.storage, ties="all")
     ps_first = practical_stability(sol, ex.orbit, ex.storage)
     assert all(a >= b for a, b in zip(ps_all.delta_1.values, ps_first.delta_1.values))  # a max over more moves
-    worst = average_performance(sol, ex.orbit, tie_break="all")
+    worst = average_performance(sol, ex.orbit, ties="all")
     first = average_performance(sol, ex.orbit)
     assert all(a >= b for a, b in zip(worst.values, first.values))
 
@@ -469,7 +469,7 @@ def test_gridded_distance_and_turnpike_count():
     costs = np.array([abs(j - 2) + abs(i - j) for i, j in zip(src, dst)], dtype=float)
     s = FiniteSystem.from_arrays(np.array(src), np.array(dst), costs, coordinates=np.arange(5.0).reshape(-1, 1))
     orbit = optimal_orbit(s)
-    assert orbit.states == (2,) and orbit.mean_cost == 0
+    assert orbit.states == (2,) and orbit.l_star == 0
     planted = PlantedOrbit(orbit.states, orbit.inputs, orbit.positions, 0.0, 1, True)
     d = orbit_pair_distance(s, planted)
     assert np.allclose(d, orbit_distance(s, orbit))
