@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from finite_empc.closed_loop import closed_loop, horizon_sweep
+from finite_empc.mpc import closed_loop, horizon_sweep
 from finite_empc.dp import bellman_step, solve
 from finite_empc.refine import axis_points, refine_orbit
 from finite_empc.models import GROWTH_STEADY_STATE, economic_growth, harmonic_oscillator, oscillator_initial_states

@@ -9,7 +9,7 @@ Run: python examples/aap_tp.py [SPACING]   (default 0.02)
 import sys
 
 from finite_empc import optimal_orbit
-from finite_empc.closed_loop import horizon_sweep
+from finite_empc.mpc import horizon_sweep
 from finite_empc.models import harmonic_oscillator, oscillator_initial_states
 
 spacing = float(sys.argv[1]) if len(sys.argv) > 1 else 0.02

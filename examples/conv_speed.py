@@ -9,7 +9,7 @@ import sys
 import numpy as np
 
 from finite_empc import solve
-from finite_empc.closed_loop import closed_loop
+from finite_empc.mpc import closed_loop
 from finite_empc.models import GROWTH_STEADY_STATE, economic_growth
 
 N_max = int(sys.argv[1]) if len(sys.argv) > 1 else 10_000

@@ -33,7 +33,7 @@ import argparse
 import random
 
 from finite_empc import FiniteSystem, solve
-from finite_empc.closed_loop import closed_loop
+from finite_empc.mpc import closed_loop
 from finite_empc.orbits import optimal_orbit
 
 #: (state, next state, cost before the switch, cost after the switch); the input is the next state.

@@ -6,7 +6,7 @@ Run: python examples/ss.py [SPACING] [OUT.png]   (default 0.02)
 import sys
 
 from finite_empc import optimal_orbit, solve
-from finite_empc.closed_loop import closed_loop
+from finite_empc.mpc import closed_loop
 from finite_empc.models import harmonic_oscillator, oscillator_initial_states
 
 spacing = float(sys.argv[1]) if len(sys.argv) > 1 else 0.02

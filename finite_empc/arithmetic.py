@@ -166,6 +166,38 @@ class Arithmetic:
             return np.asarray(a == b, dtype=bool)
         return np.asarray(np.abs(a - b) <= self.atol + self.rtol * np.maximum(np.abs(a), np.abs(b)), dtype=bool)
 
+    def is_lt(self, a, b, scale=0.0) -> np.ndarray:
+        """Elementwise ``a < b`` beyond the tie tolerance: ``a < b - (atol + rtol (|b| + scale))`` (exact: ``a < b``)."""
+        if self.exact:
+            return np.asarray(a < b, dtype=bool)
+        with np.errstate(invalid="ignore"):
+            return a < b - (self.atol + self.rtol * (np.abs(b) + scale))
+
+    def divide(self, num, den):
+        """``num / den`` for an integer ``den`` (scalar or array): an exact ``Fraction`` in exact mode.
+
+        ``inf`` stays ``inf``.
+        """
+        if self.exact:
+            if isinstance(num, np.ndarray):
+                out = np.empty(num.shape, dtype=object)
+                out[...] = [Fraction(v) / int(k) if not isinstance(v, float) else v
+                            for v, k in zip(num.ravel(), np.broadcast_to(den, num.shape).ravel())]
+                return out
+            return num if isinstance(num, float) else Fraction(num) / int(den)
+        return num / den
+
+    def total(self, values):
+        """The exact (exact mode) or float64 sum of an iterable of this mode's numbers."""
+        return sum(values, 0 if self.exact else 0.0)
+
+    def mean(self, values):
+        """Mean of a non-empty sequence: ``Fraction`` in exact mode, float otherwise."""
+        values = list(values)
+        if not values:
+            raise ValueError("mean of no values")
+        return self.output(self.divide(self.total(values), len(values)))
+
     def is_tied(self, candidate, best):
         """Elementwise: does ``candidate`` tie with (or beat) ``best``?
 

@@ -72,19 +72,12 @@ def _state(system, text):
 
 
 def _discount(text):
-    from . import discount as d
+    from .discount import as_discount
 
-    if text in ("linear", "undiscounted"):
-        return text
-    if text.startswith("exponential:"):
-        from .io import parse_cost
-
-        try:
-            b = parse_cost(text.split(":", 1)[1], exact=True)
-            return d.exponential(b)
-        except (ValueError, TypeError) as err:
-            raise CLIError(f"--discount {text!r}: {err}") from None
-    raise CLIError(f"--discount {text!r}: expected linear, undiscounted or exponential:B (e.g. exponential:9/10)")
+    try:
+        return as_discount(text)
+    except (ValueError, TypeError) as err:
+        raise CLIError(f"--discount {text!r}: {err}") from None
 
 
 def _emit(args, data: dict, lines: list[str]):
@@ -188,7 +181,7 @@ def _orbit(args) -> int:
 
 
 def _closed_loop(args) -> int:
-    from .closed_loop import closed_loop
+    from .mpc import closed_loop
     from .orbits import optimal_orbit
 
     system = _load(args)

@@ -6,10 +6,14 @@ The cost of an input sequence of length ``n`` is (eq. (costfct) with ``T = N = n
 
 Available discounts:
 
-* ``"linear"`` (:data:`linear`): ``w_n(k) = (n - k)/n``, the paper's
+* ``"linear"`` (:func:`linear`): ``w_n(k) = (n - k)/n``, the paper's
   ``beta_N`` (eq. (beta)).
-* ``"undiscounted"`` (:data:`undiscounted`): ``w_n(k) = 1``.
-* :func:`exponential` ``(b)``: ``w_n(k) = b**k`` with ``b > 0``.
+* ``"undiscounted"`` (:func:`undiscounted`): ``w_n(k) = 1``.
+* ``"exponential:b"`` (:func:`exponential` ``(b)``): ``w_n(k) = b**k`` with ``b > 0``.
+
+Every family is a factory returning a :class:`Discount`; every public
+function takes any of these forms and normalises it once
+(:func:`as_discount`).
 * :func:`weights` ``(w)`` or any callable ``w(n, k)``: general time-varying
   weights.
 
@@ -23,11 +27,11 @@ pass of ``n`` steps (``O(N^2)`` steps for all horizons up to ``N``).
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Callable
 
+from ._args import check_horizon  # noqa: F401  (transition: import it from finite_empc._args)
 from .arithmetic import Arithmetic, check_number
 
 __all__ = ["Discount", "linear", "undiscounted", "exponential", "weights", "as_discount"]
@@ -37,8 +41,8 @@ __all__ = ["Discount", "linear", "undiscounted", "exponential", "weights", "as_d
 class Discount:
     """A discount function ``w_n(k)``.
 
-    Use :data:`linear`, :data:`undiscounted`, :func:`exponential` or
-    :func:`weights` rather than this constructor.
+    Use :func:`linear`, :func:`undiscounted`, :func:`exponential` or
+    :func:`weights` (or a string, see :func:`as_discount`) rather than this constructor.
 
     Attributes
     ----------
@@ -97,16 +101,33 @@ class Discount:
         raise ValueError(f"discount {self.name} is not recursive")
 
 
-#: The paper's linear discount ``beta_N(k) = (N - k)/N`` (eq. (beta)).
-linear = Discount("linear", "linear")
-#: No discount, ``w_n(k) = 1``: the standard economic MPC cost ``J_N^1``.
-undiscounted = Discount("undiscounted", "undiscounted")
+_LINEAR = Discount("linear", "linear")
+_UNDISCOUNTED = Discount("undiscounted", "undiscounted")
+
+
+def linear() -> Discount:
+    """The paper's linear discount ``beta_N(k) = (N - k)/N`` (eq. (beta)).
+
+    ``discount="linear"``, ``discount=linear`` and ``discount=linear()`` are
+    the same.
+    """
+    return _LINEAR
+
+
+def undiscounted() -> Discount:
+    """No discount, ``w_N(k) = 1``: the standard economic MPC cost ``J_N^1``.
+
+    ``discount="undiscounted"``, ``discount=undiscounted`` and
+    ``discount=undiscounted()`` are the same.
+    """
+    return _UNDISCOUNTED
 
 
 def exponential(b) -> Discount:
-    """Exponential discount ``w_n(k) = b**k`` with ``b > 0``.
+    """Exponential discount ``w_N(k) = b**k`` with ``b > 0``.
 
-    In exact mode pass ``b`` as an int or ``Fraction`` (e.g. ``Fraction(9, 10)``).
+    In exact mode pass ``b`` as an int or ``Fraction`` (e.g. ``Fraction(9, 10)``);
+    the string form is ``"exponential:9/10"``.
 
     Raises
     ------
@@ -120,7 +141,7 @@ def exponential(b) -> Discount:
 
 
 def weights(w: Callable[[int, int], object], name: str | None = None) -> Discount:
-    """General time-varying discount from a callable ``w(n, k)``, ``0 <= k < n``.
+    """General time-varying discount from a callable ``w(N, k)``, ``0 <= k < N``.
 
     Each horizon needs its own backward pass. Example: undiscounted in the
     first half of the horizon and linear in the second,
@@ -128,37 +149,72 @@ def weights(w: Callable[[int, int], object], name: str | None = None) -> Discoun
     >>> from fractions import Fraction
     >>> half = weights(lambda n, k: 1 if 2 * k < n else Fraction(2 * (n - k), n), name="half-linear")
     """
-    if not callable(w):
-        raise TypeError(f"weights(w): expected a callable w(n, k), got {type(w).__name__}")
+    if not callable(w) or w in _FAMILIES.values():
+        raise TypeError(f"weights(w): expected a callable w(N, k), got {w!r}")
     return Discount(name or getattr(w, "__name__", "custom"), "custom", func=w)
 
 
+#: The named families: name -> factory. A family without parameters may be
+#: given by its name or its factory; one with parameters as ``"name:args"``.
+_FAMILIES = {"linear": linear, "undiscounted": undiscounted, "exponential": exponential}
+_NEEDS = {"exponential": "a base b > 0, e.g. 'exponential:9/10' or exponential(Fraction(9, 10))"}
+_FORMS = "'linear', 'undiscounted', 'exponential:B' (e.g. 'exponential:9/10'), a Discount or a callable w(N, k)"
+
+
+def _parse_number(text: str, what: str):
+    from fractions import Fraction
+
+    try:
+        return int(text) if text.strip().lstrip("+-").isdigit() else Fraction(text.strip())
+    except (ValueError, ZeroDivisionError):
+        raise ValueError(f"{what}: {text!r} is not a number (an int, a fraction p/q or a decimal)") from None
+
+
 def as_discount(spec) -> Discount:
-    """Normalise ``"linear"``, ``"undiscounted"``, a :class:`Discount` or a callable.
+    """Normalise a discount given in any of its forms, once, at the door of every public function.
+
+    Forms: a :class:`Discount`; a name ``"linear"`` or ``"undiscounted"``; a
+    family with its parameter as ``"exponential:9/10"`` (parameters are read
+    exactly: ``"0.9"`` is ``Fraction(9, 10)``); a parameter-free factory
+    (``linear``, ``undiscounted``); any other callable ``w(N, k)``
+    (:func:`weights`).
 
     Raises
     ------
     ValueError
-        For an unknown name.
+        For an unknown name, or a family given without its parameter (e.g.
+        ``"exponential"``), naming what is missing.
     TypeError
         For anything else.
+
+    Examples
+    --------
+    >>> as_discount("exponential:9/10")
+    Discount(exponential(9/10))
+    >>> as_discount("exponential")
+    Traceback (most recent call last):
+    ...
+    ValueError: discount 'exponential' needs a base b > 0, e.g. 'exponential:9/10' or exponential(Fraction(9, 10))
     """
     if isinstance(spec, Discount):
         return spec
     if isinstance(spec, str):
-        named = {"linear": linear, "undiscounted": undiscounted}
-        if spec not in named:
-            raise ValueError(f"unknown discount {spec!r}: expected 'linear', 'undiscounted', exponential(b) or a callable w(n, k)")
-        return named[spec]
+        name, sep, args = spec.partition(":")
+        name = name.strip()
+        if name not in _FAMILIES:
+            raise ValueError(f"unknown discount {spec!r}: expected {_FORMS}")
+        if name in _NEEDS:
+            if not sep or not args.strip():
+                raise ValueError(f"discount {spec!r} needs {_NEEDS[name]}")
+            return _FAMILIES[name](_parse_number(args, f"discount {spec!r}"))
+        if sep:
+            raise ValueError(f"discount {spec!r}: {name!r} takes no parameter")
+        return _FAMILIES[name]()
+    for name, factory in _FAMILIES.items():
+        if spec is factory:
+            if name in _NEEDS:
+                raise ValueError(f"discount {name} needs {_NEEDS[name]}")
+            return factory()
     if callable(spec):
         return weights(spec)
-    raise TypeError(f"discount {spec!r}: expected 'linear', 'undiscounted', a Discount or a callable w(n, k)")
-
-
-def check_horizon(n, what: str = "horizon") -> int:
-    """Return ``n`` if it is an int ``>= 1``, else raise (bools rejected)."""
-    if isinstance(n, bool) or not isinstance(n, numbers.Integral):
-        raise TypeError(f"{what}={n!r}: expected an int >= 1")
-    if n < 1:
-        raise ValueError(f"{what}={n!r}: expected an int >= 1")
-    return int(n)
+    raise TypeError(f"discount {spec!r}: expected {_FORMS}")

@@ -29,25 +29,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .orbits import (
-    INF,
-    Orbit,
-    _check_certificate,
-    _compress,
-    _considered,
-    _cycle_from,
-    _div,
-    HOWARD_RTOL,
-    _howard,
-    _howard_potential,
-    _ptr,
-    _segments,
-    optimal_orbit,
-)
+from ._csr import rotated, row_pointer, segments, steps_to
+from .errors import CertificateError
+from .orbits import CERT_ATOL, CERT_RTOL, HOWARD_RTOL, Orbit, optimal_orbit
+from .orbits._graph import INF, _check_certificate, _compress, _considered, _cycle_from
+from .orbits._howard import _howard, _howard_potential
 from .system import FiniteSystem
 
 __all__ = [
     "StorageCertificate",
+    "rotated_cost",
     "Reachability",
     "storage_function",
     "orbit_distance",
@@ -241,7 +232,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
         B = int(np.count_nonzero(~np.isin(cyc, orbit_loc)))
         if B == 0:  # float round-off only: an orbit lap looked negative
             break
-        new = _div(arith, A, int(B)) if arith.exact else A / B
+        new = arith.divide(A, int(B)) if arith.exact else A / B
         if bounded and not new < m:
             break
         bounded = True
@@ -261,8 +252,8 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
     if len(dead):
         order = np.argsort(system.heads, kind="stable")
         order = order[base[system.tails[order]]]
-        ptr = _ptr(system.heads[order], system.n_states)
-        fill = _div(arith, lam_alive.max() + lam_alive.min(), 2)
+        ptr = row_pointer(system.heads[order], system.n_states)
+        fill = arith.divide(lam_alive.max() + lam_alive.min(), 2)
         for r in range(int(rounds.max()), -1, -1):
             rows = np.flatnonzero(rounds == r)
             has = (ptr[rows + 1] - ptr[rows]) > 0
@@ -270,7 +261,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
             rows = rows[has]
             if not len(rows):
                 continue
-            e = order[_segments(ptr, rows)]
+            e = order[segments(ptr, rows)]
             off_e = np.where(on_orbit[e], 0, 1).astype(arith.dtype)
             val = lam[system.tails[e]] + (system.costs[e] - lstar) - m * off_e
             lens = ptr[rows + 1] - ptr[rows]
@@ -278,17 +269,27 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
     states = np.flatnonzero(base)
     vals = lam[states]
     hi, lo = vals.max(), vals.min()
-    shift = _div(arith, hi + lo, 2)
+    shift = arith.divide(hi + lo, 2)
     lam = lam - shift
     consid = base[system.tails]
     rot = np.empty(system.n_transitions, dtype=arith.dtype)
     rot[...] = None if arith.exact else np.nan
     cp = np.flatnonzero(consid)
-    rot[cp] = system.costs[cp] - lstar + lam[system.tails[cp]] - lam[system.heads[cp]]
+    rot[cp] = rotated(system.costs[cp], system.tails[cp], system.heads[cp], lstar, lam)
+    # the certificate, in both modes: rotated cost >= 0 on the orbit, >= the margin off it
+    need = arith.array([0 if on_orbit[p] else (m if bounded else one) for p in cp.tolist()])
+    have = arith.array(list(rot[cp]))
     if arith.exact:
-        bad = [p for p in cp if rot[p] < (0 if on_orbit[p] else (m if bounded else one))]
-        if bad:
-            raise RuntimeError(f"storage_function: certificate failed at CSR position {bad[0]}")
+        bad = np.flatnonzero(have < need)
+    else:  # the system's tie tolerance plus the certificate's round-off allowance (finite_empc.orbits)
+        scale = g.cost_scale() + (float(np.abs(lam).max()) if len(lam) else 0.0)
+        slack = CERT_ATOL + CERT_RTOL * scale + 2 * gw.howard_tol
+        bad = np.flatnonzero(have < need - (arith.atol + arith.rtol * (np.abs(need) + scale) + slack))
+    if len(bad):
+        p = int(cp[bad[0]])
+        raise CertificateError(f"storage_function: certificate failed at transition "
+                               f"({system.states[system.tails[p]]!r}, {system.inputs[p]!r}): rotated cost {rot[p]!r} "
+                               f"< {need[bad[0]]!r}")
     off = cp[~on_orbit[cp]]
     if not bounded or len(off) == 0:
         margin = INF
@@ -298,8 +299,58 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
     storage = {system.states[i]: arith.output(lam[i]) for i in states.tolist()}
     return StorageCertificate(orbit=orbit, l_star=arith.output(lstar), storage=storage, rotated_cost=rot_out,
                               on_orbit=_frozen(on_orbit), margin=arith.output(margin),
-                              bar_lambda=arith.output(_div(arith, hi - lo, 2)), lambda_range=arith.output(hi - lo),
+                              bar_lambda=arith.output(arith.divide(hi - lo, 2)), lambda_range=arith.output(hi - lo),
                               iterations=iterations)
+
+
+def _storage(system, storage) -> np.ndarray:
+    if storage is not None and not isinstance(storage, dict) and hasattr(storage, "storage"):
+        storage = storage.storage
+    if not isinstance(storage, dict):
+        raise TypeError(f"storage: expected a dict {{state: lambda(state)}} or an object with .storage, "
+                        f"got {type(storage).__name__}")
+    arith = system.arithmetic
+    vals = []
+    for x in system.states:
+        if x not in storage:
+            raise ValueError(f"storage has no value for state {x!r}")
+        vals.append(arith.number(storage[x], f"storage value lambda({x!r})"))
+    return arith.array(vals)
+
+
+def rotated_cost(system: FiniteSystem, l_star, storage) -> np.ndarray:
+    """``l~(x, u) = l(x, u) - l* + lambda(x) - lambda(f(x, u))`` per CSR position (eq. (rot_cost)).
+
+    Parameters
+    ----------
+    system : FiniteSystem
+    l_star : number
+        ``l*``.
+    storage : dict or object with ``.storage``
+        ``lambda`` per state.
+
+    Returns
+    -------
+    ndarray
+        Object array (exact) or float64, one entry per CSR position.
+
+    Raises
+    ------
+    ValueError, TypeError
+        A state without a storage value; a float in exact mode.
+
+    Examples
+    --------
+    >>> from fractions import Fraction
+    >>> from finite_empc.models import motivating_example
+    >>> s = motivating_example()
+    >>> [str(v) for v in rotated_cost(s, Fraction(3, 4), {-1: 0, 0: 0, 1: Fraction(-3, 4)})]
+    ['1/4', '1/4', '0', '0']
+    """
+    arith = system.arithmetic
+    l_star = arith.number(l_star, f"l_star={l_star!r}")
+    lam = _storage(system, storage)
+    return rotated(system.costs, system.tails, system.heads, l_star, lam)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -439,7 +490,7 @@ def reachability(system: FiniteSystem, orbit: Orbit | None = None) -> Reachabili
     Notes
     -----
     A backward breadth-first search from the orbit's states, vectorised over
-    frontiers: ``O(E log E)`` (one sort of the transitions by next state).
+    frontiers (:func:`finite_empc._csr.steps_to`): ``O(E)``.
 
     Examples
     --------
@@ -451,19 +502,7 @@ def reachability(system: FiniteSystem, orbit: Orbit | None = None) -> Reachabili
     if orbit is None:
         orbit = optimal_orbit(system)
     pos = orbit_positions(system, orbit)
-    n = system.n_states
-    dist = np.full(n, -1, dtype=np.int64)
-    frontier = np.unique(system.tails[pos])
-    dist[frontier] = 0
-    order = np.argsort(system.heads, kind="stable")
-    tails_by_head = system.tails[order]
-    ptr = _ptr(system.heads, n)
-    k = 0
-    while len(frontier):
-        k += 1
-        preds = np.unique(tails_by_head[_segments(ptr, frontier)])
-        frontier = preds[dist[preds] < 0]
-        dist[frontier] = k
+    dist = steps_to(system.n_states, system.tails, system.heads, system.tails[pos])
     steps = {s: (int(d) if d >= 0 else INF) for s, d in zip(system.states, dist.tolist())}
     unreachable = tuple(s for s, d in zip(system.states, dist.tolist()) if d < 0)
     return Reachability(orbit=orbit, steps=steps, unreachable=unreachable, reach_steps=max(1, int(dist.max())),

@@ -30,23 +30,22 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from typing import NamedTuple
 from fractions import Fraction
 
 import numpy as np
 
+from . import _csr
 from .arithmetic import isfinite
-from .discount import Discount, as_discount, check_horizon
+from ._args import check_horizon
+from .discount import Discount, as_discount
+from .errors import InfeasibleError
 from .system import FiniteSystem
 
-__all__ = ["solve", "Solution", "cost", "trajectory", "bellman_step"]
+__all__ = ["solve", "Solution", "OpenLoop", "Trajectory", "cost", "trajectory", "bellman_step"]
 
 
 # ----------------------------------------------------------------- kernels
-#: Transitions per block of :func:`bellman_step` (rows are never split): the
-#: candidate temporaries of a block stay in cache instead of streaming through memory.
-BLOCK = 1 << 16
-
-
 def _relax(heads: np.ndarray, costs: np.ndarray, a, prev: np.ndarray, out=None, work=None) -> np.ndarray:
     """``a costs + prev[heads]`` (``prev`` already scaled), optionally into scratch ``out``/``work``."""
     # heads are validated at construction; mode="clip" skips numpy's buffered bounds check
@@ -56,23 +55,13 @@ def _relax(heads: np.ndarray, costs: np.ndarray, a, prev: np.ndarray, out=None, 
     return np.add(nxt, np.multiply(costs, a, out=work), out=nxt)
 
 
-def _segment_min(ptr: np.ndarray, cand: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """``out[i] = min cand[ptr[i]:ptr[i+1]]`` for the non-empty segments (the others are left as they are)."""
-    nonempty = np.flatnonzero(ptr[1:] > ptr[:-1])
-    if len(nonempty):
-        out[nonempty] = np.minimum.reduceat(cand, ptr[nonempty])
-    return out
-
-
 def row_min(system: FiniteSystem, cand: np.ndarray, fill=math.inf) -> np.ndarray:
     """Least value per state of a per-transition array (axis 0); ``fill`` (default ``inf``) for dead ends.
 
     ``cand`` may have further axes (one minimum per state and column) and any
     dtype (float64, object, integer).
     """
-    out = np.empty((system.n_states,) + cand.shape[1:], dtype=cand.dtype)
-    out[...] = fill
-    return _segment_min(system.indptr, cand, out)
+    return _csr.row_min(system.indptr, cand, fill)
 
 
 def candidates(system: FiniteSystem, a, c, prev: np.ndarray) -> np.ndarray:
@@ -82,28 +71,21 @@ def candidates(system: FiniteSystem, a, c, prev: np.ndarray) -> np.ndarray:
     return _relax(system.heads, system.costs, a, prev)
 
 
-def _row_blocks(indptr: np.ndarray, block: int | None = None) -> np.ndarray:
-    """Row cuts ``0 = r_0 < ... < r_m = n_states``; rows ``r_j:r_{j+1}`` hold about ``block`` (:data:`BLOCK`) transitions."""
-    block = BLOCK if block is None else block
-    n = len(indptr) - 1
-    inner = np.searchsorted(indptr, np.arange(block, indptr[-1], block), side="right") - 1
-    return np.unique(np.concatenate(([0], inner, [n])))
-
-
 def bellman_step(system: FiniteSystem, a, c, prev: np.ndarray):
     """One renormalised backward step.
 
     Returns ``(U, delta)``: ``U = min_u [a l + c prev(f)] - delta`` per state,
     with ``delta`` the least finite value (0 if none), so that ``min U = 0``.
     The same values as ``row_min(system, candidates(system, a, c, prev))``,
-    computed block by block over rows (about :data:`BLOCK` transitions each).
+    computed block by block over rows (about ``block_sizes()['rows']`` transitions each,
+    :func:`finite_empc.block_sizes`).
     """
     indptr = system.indptr
     best = system.arithmetic.full_inf(system.n_states)
     prev = np.asarray(prev, dtype=best.dtype)  # the scratch arrays below have the system's dtype
     if c != 1:
         prev = prev * c
-    cuts = _row_blocks(indptr)
+    cuts = _csr.row_blocks(indptr)
     bounds = indptr[cuts]
     size = int(np.max(np.diff(bounds))) if len(bounds) > 1 else 0
     out = np.empty(size, dtype=best.dtype)  # scratch shared by all blocks
@@ -111,7 +93,7 @@ def bellman_step(system: FiniteSystem, a, c, prev: np.ndarray):
     for r0, r1, lo, hi in zip(cuts[:-1].tolist(), cuts[1:].tolist(), bounds[:-1].tolist(), bounds[1:].tolist()):
         m = hi - lo
         cand = _relax(system.heads[lo:hi], system.costs[lo:hi], a, prev, out[:m], work[:m])
-        _segment_min(indptr[r0:r1 + 1] - lo, cand, best[r0:r1])
+        _csr.segment_min(indptr[r0:r1 + 1] - lo, cand, best[r0:r1])
     finite = isfinite(best)
     delta = best[finite].min() if finite.any() else system.arithmetic.zeros(1)[0]
     return best - delta, delta
@@ -132,7 +114,37 @@ def _backward(system: FiniteSystem, coefs):
     return U, s
 
 
-# ----------------------------------------------------------------- result
+# ----------------------------------------------------------------- results
+class OpenLoop(NamedTuple):
+    """An optimal open loop of :meth:`Solution.open_loop` (unpacks as ``states, inputs``).
+
+    Attributes
+    ----------
+    states : tuple
+        ``horizon + 1`` states ``x_u(0, x), ..., x_u(horizon, x)``.
+    inputs : tuple
+        ``horizon`` inputs ``u(0), ..., u(horizon - 1)``.
+    """
+
+    states: tuple
+    inputs: tuple
+
+
+class Trajectory(NamedTuple):
+    """States and stage costs of an input sequence, :func:`trajectory` (unpacks as ``states, costs``).
+
+    Attributes
+    ----------
+    states : tuple
+        ``len(inputs) + 1`` states.
+    costs : tuple
+        ``len(inputs)`` stage costs ``l(x(k), u(k))``.
+    """
+
+    states: tuple
+    costs: tuple
+
+
 class Solution:
     """Value functions and optimal moves of every horizon ``1..N``; see :func:`solve`.
 
@@ -180,17 +192,17 @@ class Solution:
     def _check_n(self, n) -> int:
         n = check_horizon(n)
         if n > self.horizon:
-            raise ValueError(f"horizon n={n} exceeds the solved horizon N={self.horizon}; solve with a larger horizon")
+            raise ValueError(f"horizon={n} exceeds the solved horizon {self.horizon}; solve with a larger horizon")
         return n
 
-    def stage(self, n: int, k: int = 0):
-        """``(a, c, prev)`` of the decision at step ``k`` of the horizon-``n`` problem.
+    def stage(self, horizon: int, k: int = 0):
+        """``(a, c, prev)`` of the decision at step ``k`` of the problem of horizon ``horizon``.
 
         The optimal inputs at that step minimise ``a l(x, u) + c prev(f(x, u))``.
         """
-        n = self._check_n(n)
+        n = self._check_n(horizon)
         if not 0 <= k < n:
-            raise ValueError(f"step k={k} is outside 0..{n - 1} of horizon n={n}")
+            raise ValueError(f"step k={k} is outside 0..{n - 1} of horizon={n}")
         if self.discount.recursive:
             a, c = self._coefs[n - k - 1]
             return a, c, self._U[n - k - 1]
@@ -200,54 +212,46 @@ class Solution:
         return a, c, U[n - k - 1]
 
     # ---------------------------------------------------------- values
-    def values(self, n: int) -> np.ndarray:
-        """``V_n`` over all states (``inf`` where infeasible), in state order."""
-        n = self._check_n(n)
+    def values(self, horizon: int) -> np.ndarray:
+        """``V_N`` of ``N = horizon`` over all states (``inf`` where infeasible), in state order."""
+        n = self._check_n(horizon)
         arith = self.system.arithmetic
         return arith.output_array((self._U[n] + self._s[n]) / self._d[n])
 
-    def value(self, x, n: int):
-        """``V_n(x)``: ``Fraction`` in exact mode, float otherwise; ``inf`` if infeasible."""
-        n = self._check_n(n)
-        i = self.system.index(x)
+    def value(self, state, horizon: int):
+        """``V_N(x)`` of ``x = state``, ``N = horizon``: ``Fraction`` in exact mode, float otherwise; ``inf`` if infeasible."""
+        n = self._check_n(horizon)
+        i = self.system.index(state)
         return self.system.arithmetic.output((self._U[n][i] + self._s[n]) / self._d[n])
 
-    def relative_values(self, n: int) -> np.ndarray:
-        """``V_n - offset(n)``: the renormalised value function (least finite entry 0)."""
-        n = self._check_n(n)
+    def relative_values(self, horizon: int) -> np.ndarray:
+        """``V_N - offset(N)``: the renormalised value function (least finite entry 0)."""
+        n = self._check_n(horizon)
         return self.system.arithmetic.output_array(self._U[n] / self._d[n])
 
-    def offset(self, n: int):
-        """The offset ``s_n / d_n`` with ``V_n = relative_values(n) + offset(n)``."""
-        n = self._check_n(n)
+    def offset(self, horizon: int):
+        """The offset ``s_N / d_N`` with ``V_N = relative_values(N) + offset(N)``."""
+        n = self._check_n(horizon)
         return self.system.arithmetic.output(self._s[n] / self._d[n])
 
     # ---------------------------------------------------------- optimal moves
-    def optimal_mask(self, n: int, k: int = 0) -> np.ndarray:
-        """Boolean per CSR position: is the transition optimal at step ``k`` of horizon ``n``?"""
-        a, c, prev = self.stage(n, k)
+    def optimal_mask(self, horizon: int, k: int = 0) -> np.ndarray:
+        """Boolean per CSR position: is the transition optimal at step ``k`` of the horizon-``horizon`` problem?"""
+        a, c, prev = self.stage(horizon, k)
         system = self.system
         cand = candidates(system, a, c, prev)
         best = row_min(system, cand)
         return system.arithmetic.is_tied(cand, np.repeat(best, np.diff(system.indptr)))
 
-    def policy(self, n: int, k: int = 0) -> np.ndarray:
+    def policy(self, horizon: int, k: int = 0) -> np.ndarray:
         """Per state, the CSR position of the first-listed optimal transition (``-1`` if infeasible)."""
-        mask = self.optimal_mask(n, k)
-        pos = np.flatnonzero(mask)
-        indptr = self.system.indptr
-        j = np.searchsorted(pos, indptr[:-1])
-        out = np.full(self.system.n_states, -1, dtype=np.intp)
-        ok = j < len(pos)
-        ok[ok] = pos[j[ok]] < indptr[1:][ok]
-        out[ok] = pos[j[ok]]
-        return out
+        return _csr.first_per_row(self.optimal_mask(horizon, k), self.system.indptr)
 
-    def row_candidates(self, i: int, n: int, k: int = 0):
+    def row_candidates(self, i: int, horizon: int, k: int = 0):
         """The decision values ``a l(x, u) + c prev(f(x, u))`` of every move of state index ``i``.
 
-        At step ``k`` of horizon ``n`` (:meth:`stage`), in the renormalised
-        units of the recursion (for the linear discount ``n V_n`` minus the
+        At step ``k`` of horizon ``N = horizon`` (:meth:`stage`), in the renormalised
+        units of the recursion (for the linear discount ``N V_N`` minus the
         offset); ``inf`` for a move into an infeasible state.
 
         Returns
@@ -257,7 +261,7 @@ class Solution:
         values : ndarray
             One candidate value per position (float64 or object).
         """
-        a, c, prev = self.stage(n, k)
+        a, c, prev = self.stage(horizon, k)
         system = self.system
         lo, hi = int(system.indptr[i]), int(system.indptr[i + 1])
         nxt = np.take(prev, system.heads[lo:hi])
@@ -265,61 +269,61 @@ class Solution:
             nxt = nxt * c
         return np.arange(lo, hi), _relax(np.arange(hi - lo), system.costs[lo:hi], a, nxt)
 
-    def optimal_positions(self, i: int, n: int, k: int = 0) -> np.ndarray:
-        """CSR positions of all optimal moves of the state with index ``i`` at step ``k`` of horizon ``n``.
+    def optimal_positions(self, i: int, horizon: int, k: int = 0) -> np.ndarray:
+        """CSR positions of all optimal moves of the state with index ``i`` at step ``k`` of horizon ``horizon``.
 
         In row order (so ``[0]`` is the first-listed one); empty if no move is
         feasible. The same arithmetic as :meth:`optimal_mask`, on one row
         (:meth:`row_candidates`): the cheap per-state query that closed loops use.
         """
-        positions, cand = self.row_candidates(i, n, k)
+        positions, cand = self.row_candidates(i, horizon, k)
         if len(positions) == 0:
             return np.empty(0, dtype=np.intp)
         best = cand.min()
         return positions[self.system.arithmetic.is_tied(cand, np.repeat(np.asarray([best], dtype=cand.dtype),
                                                                           len(cand)))]
 
-    def first_inputs(self, x, n: int) -> frozenset:
-        """All optimal first inputs ``u_{n,x}(0)`` (empty if ``V_n(x)`` is infinite)."""
-        n = self._check_n(n)
-        pos = self.optimal_positions(self.system.index(x), n)
+    def first_inputs(self, state, horizon: int) -> frozenset:
+        """All optimal first inputs ``u_{N,x}(0)`` of ``x = state``, ``N = horizon`` (empty if ``V_N(x)`` is infinite)."""
+        n = self._check_n(horizon)
+        pos = self.optimal_positions(self.system.index(state), n)
         return frozenset(self.system.inputs[p] for p in pos)
 
-    def open_loop(self, x, n: int):
-        """One optimal open-loop trajectory of horizon ``n`` from ``x`` (first-listed rule).
+    def open_loop(self, state, horizon: int) -> OpenLoop:
+        """One optimal open loop of horizon ``horizon`` from ``state`` (first-listed rule).
 
         Returns
         -------
-        states : tuple
-            ``n + 1`` states ``x_u(0, x), ..., x_u(n, x)``.
-        inputs : tuple
-            ``n`` inputs.
+        OpenLoop
+            ``states`` (``horizon + 1``) and ``inputs`` (``horizon``); unpacks as a pair.
 
         Raises
         ------
-        ValueError
-            If no feasible input sequence of length ``n`` starts at ``x``.
+        InfeasibleError
+            If no feasible input sequence of length ``horizon`` starts at ``state``.
         """
-        n = self._check_n(n)
+        n = self._check_n(horizon)
         system = self.system
+        x = state
         i = system.index(x)
         states, inputs = [system.states[i]], []
         for k in range(n):
             pos = self.optimal_positions(i, n, k)
             if len(pos) == 0:
-                raise ValueError(f"horizon n={n} is infeasible from state {x!r} (no feasible input at step {k}, state {system.states[i]!r})")
+                raise InfeasibleError(f"horizon={n} is infeasible from state {x!r} (no feasible input at step {k}, "
+                                      f"state {system.states[i]!r})")
             p = pos[0]
             inputs.append(system.inputs[p])
             i = int(system.heads[p])
             states.append(system.states[i])
-        return tuple(states), tuple(inputs)
+        return OpenLoop(tuple(states), tuple(inputs))
 
     def __repr__(self):
         return f"<Solution: {self.discount.name}, horizons 1..{self.horizon}, {self.system!r}>"
 
 
 def solve(system: FiniteSystem, horizon: int, discount="linear") -> Solution:
-    """Optimal values and moves for every horizon ``n = 1..horizon``.
+    """Optimal values and moves for every horizon ``1..horizon``.
 
     Parameters
     ----------
@@ -354,14 +358,17 @@ def solve(system: FiniteSystem, horizon: int, discount="linear") -> Solution:
 
 
 # ----------------------------------------------------------------- costs of given inputs
-def trajectory(system: FiniteSystem, x0, inputs):
+def trajectory(system: FiniteSystem, x0, inputs) -> Trajectory:
     """States and stage costs of applying ``inputs`` from ``x0``.
 
-    Returns ``(states, costs)`` with ``len(inputs) + 1`` states.
+    Returns
+    -------
+    Trajectory
+        ``states`` (``len(inputs) + 1``) and ``costs``; unpacks as a pair.
 
     Raises
     ------
-    ValueError
+    InfeasibleError
         If an input is infeasible at the state reached (naming step and state).
     """
     i = system.index(x0)
@@ -370,11 +377,11 @@ def trajectory(system: FiniteSystem, x0, inputs):
         try:
             p = system.position_of(system.states[i], u)
         except ValueError as err:
-            raise ValueError(f"step {k}: {err}") from None
+            raise InfeasibleError(f"step {k}: {err}") from None
         costs.append(system.arithmetic.output(system.costs[p]))
         i = int(system.heads[p])
         states.append(system.states[i])
-    return tuple(states), tuple(costs)
+    return Trajectory(tuple(states), tuple(costs))
 
 
 def cost(system: FiniteSystem, x0, inputs, discount="linear", horizon: int | None = None):

@@ -294,7 +294,7 @@ def wait_or_leave(system, solution, i: int, N: int):
 
 
 def _oscillator_figures(run: _Run):
-    from .closed_loop import closed_loop, horizon_sweep
+    from .mpc import closed_loop, horizon_sweep
     from .dp import solve
     from .refine import refine_orbit
     from .models import oscillator_initial_states
@@ -643,7 +643,7 @@ def _refined_oscillator(run: _Run, s, sols, ref, starts):
 
 def _grid_convergence(run: _Run):
     """l*_grid and the paper's checks on several plain grids: does the disagreement shrink?"""
-    from .closed_loop import horizon_sweep
+    from .mpc import horizon_sweep
     from .dp import solve
     from .models import harmonic_oscillator, oscillator_initial_states
     from .orbits import optimal_orbit
@@ -686,7 +686,7 @@ def _grid_convergence(run: _Run):
 
 
 def _fig_conv_speed(run: _Run):
-    from .closed_loop import closed_loop
+    from .mpc import closed_loop
     from .dp import solve
     from .models import GROWTH_STEADY_STATE, economic_growth
 

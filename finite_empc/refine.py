@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .arithmetic import Arithmetic
-from .closed_loop import _reference as _closed_loop_reference
-from .closed_loop import _resolve_solution
+from .mpc._feedback import _reference as _closed_loop_reference
+from .mpc._feedback import _resolve_solution
 from .discount import as_discount, check_horizon
 from .dp import Solution
 from .grid import GriddedSystem

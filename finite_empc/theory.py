@@ -391,7 +391,7 @@ class StabilityReport:
 def _require_solution(solution, linear_only=True, what="solution"):
     if not isinstance(solution, Solution):
         raise TypeError(f"{what}: expected a finite_empc.dp.Solution, got {type(solution).__name__}")
-    if linear_only and solution.discount != linear:
+    if linear_only and solution.discount != linear():
         raise ValueError(f"{what} uses discount {solution.discount.name}; this statement is about the "
                          "linear discount beta_N (solve(system, N, 'linear'))")
     return solution
@@ -590,7 +590,7 @@ def _min_near_dp(solution, n, near):
 
 
 def _weights(arith, n):
-    return [linear.weight(n, k, arith) for k in range(n)]
+    return [linear().weight(n, k, arith) for k in range(n)]
 
 
 def _states_index(system, states):
@@ -920,7 +920,7 @@ def rotated_cost_functional(system: FiniteSystem, x, inputs, l_star, storage) ->
     rot = rotated_costs(system, l_star, storage)
     lhs = arith.zeros(1)[0]
     for k, u in enumerate(inputs):
-        lhs = lhs + linear.weight(N, k, arith) * rot[system.position_of(states[k], u)]
+        lhs = lhs + linear().weight(N, k, arith) * rot[system.position_of(states[k], u)]
     J = cost(system, x, inputs, "linear")
     half = Fraction(N + 1, 2) if arith.exact else (N + 1) / 2
     tail = sum((lam[system.index(s)] for s in states[1:]), arith.zeros(1)[0])
@@ -1286,7 +1286,7 @@ def average_performance(solution: Solution, l_star, *, horizons=None, states=Non
     Per horizon ``N``: ``max_x J_inf^av(x, mu_N) - l*`` over ``states``
     (default: every state with a feasible problem for all horizons), with the
     exact asymptotic average cost of the closed loop from
-    :func:`finite_empc.closed_loop.closed_loop` (its limit cycle). The theorem
+    :func:`finite_empc.closed_loop` (its limit cycle). The theorem
     says ``<= delta(N) -> 0``; on a finite system the closed loop typically
     reaches ``Pi*`` for large ``N`` and the value is then exactly 0 -- reported
     as :attr:`HorizonReport.zero_from`. Works for any discount (compare
@@ -1316,7 +1316,7 @@ def average_performance(solution: Solution, l_star, *, horizons=None, states=Non
     >>> average_performance(solve(s, 6), Fraction(3, 4)).zero_from  # N = 1 ties at x = -1; first-listed waits
     2
     """
-    from .closed_loop import closed_loop
+    from .mpc import closed_loop
 
     _require_solution(solution, linear_only=False)
     system = solution.system
@@ -1406,7 +1406,7 @@ def practical_stability(solution: Solution, orbit, storage, *, horizons=None, st
     >>> r.stable_from, [str(v) for v in r.delta_1.values]
     (2, ['1/4', '0', '0', '0', '0', '0'])
     """
-    from .closed_loop import closed_loop
+    from .mpc import closed_loop
 
     _require_solution(solution)
     if ties not in ("first", "all"):

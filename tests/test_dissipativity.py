@@ -283,16 +283,11 @@ def test_float_matches_exact_on_a_larger_system():
 @given(systems(max_states=6, max_out=3))
 def test_storage_with_tiny_blocks_is_the_same(system):
     """Blocked passes (row blocks of 1 transition, sort blocks of 2) give the identical exact certificate."""
-    import finite_empc.dp as dp
-    import finite_empc.orbits as orbits
+    from finite_empc import block_sizes
 
     ref = storage_function(system)
-    old = dp.BLOCK, orbits.SORT_BLOCK
-    try:
-        dp.BLOCK, orbits.SORT_BLOCK = 1, 2
+    with block_sizes(rows=1, sort=2):
         got = storage_function(system)
-    finally:
-        dp.BLOCK, orbits.SORT_BLOCK = old
     assert got.margin == ref.margin and got.storage == ref.storage
     assert got.orbit.positions == ref.orbit.positions
     check_rotated(system, got)

@@ -315,20 +315,17 @@ def test_kernels_on_a_dead_end():
 @given(data=small_systems(), block=st.integers(1, 4), N=st.integers(1, 5),
        prev=st.lists(st.one_of(st.integers(-5, 5), st.just(math.inf)), min_size=6, max_size=6))
 def test_blocked_bellman_step_equals_unblocked_kernels(data, block, N, prev):
-    # bellman_step runs over blocks of rows (dp.BLOCK transitions); tiny blocks must give the same values
-    import finite_empc.dp as dp
+    # bellman_step runs over blocks of rows (block_sizes()["rows"] transitions); tiny blocks must give the same values
+    from finite_empc import block_sizes
+    from finite_empc._csr import row_blocks
     labels, transitions = data
     for system in (build(labels, transitions), build(labels, transitions, exact=False)):
         p = system.arithmetic.array(prev[:system.n_states])
-        saved = dp.BLOCK
-        try:
-            dp.BLOCK = block
-            cuts = dp._row_blocks(system.indptr)
+        with block_sizes(rows=block):
+            cuts = row_blocks(system.indptr)
             assert cuts[0] == 0 and cuts[-1] == system.n_states and np.all(np.diff(cuts) > 0)
             U, delta = bellman_step(system, 3, Fraction(1, 2), p)
             blocked = solve(system, N, "linear")
-        finally:
-            dp.BLOCK = saved
         best = row_min(system, candidates(system, 3, Fraction(1, 2), p))
         finite = best != math.inf
         assert delta == (min(best[finite]) if finite.any() else 0)
@@ -345,7 +342,7 @@ def test_dead_end_values_are_infinite():
     assert sol.first_inputs("a", 2) == {0} and sol.value("a", 2) == 1 + Fraction(1, 2) * 1
     assert sol.first_inputs("a", 3) == {1} and sol.value("a", 3) == 5 + Fraction(2, 3) * Fraction(3, 2)
     assert sol.policy(3).tolist()[s.index("d")] == -1
-    with pytest.raises(ValueError, match=r"horizon n=2 is infeasible from state 'b'"):
+    with pytest.raises(ValueError, match=r"horizon=2 is infeasible from state 'b'"):
         sol.open_loop("b", 2)
 
 
@@ -392,18 +389,18 @@ def test_bad_horizon_in_solution(sol, call, bad, exc):
 def test_bad_horizon_in_table_methods(sol, call):
     with pytest.raises(ValueError, match=re.escape("horizon=0")):
         getattr(sol, call)(0)
-    with pytest.raises(ValueError, match="n=4 exceeds the solved horizon N=3"):
+    with pytest.raises(ValueError, match="horizon=4 exceeds the solved horizon 3"):
         getattr(sol, call)(4)
 
 
 @pytest.mark.parametrize("call", ["value", "first_inputs", "open_loop"])
 def test_horizon_beyond_solved_horizon(sol, call):
-    with pytest.raises(ValueError, match="n=4 exceeds the solved horizon N=3"):
+    with pytest.raises(ValueError, match="horizon=4 exceeds the solved horizon 3"):
         getattr(sol, call)(0, 4)
 
 
 def test_bad_step_k(sol):
-    with pytest.raises(ValueError, match=r"step k=3 is outside 0..2 of horizon n=3"):
+    with pytest.raises(ValueError, match=r"step k=3 is outside 0..2 of horizon=3"):
         sol.optimal_mask(3, 3)
 
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from finite_empc.closed_loop import closed_loop, horizon_sweep
+from finite_empc.mpc import closed_loop, horizon_sweep
 from finite_empc.dp import solve
 from finite_empc.refine import axis_points, refine_orbit
 from finite_empc.models import (

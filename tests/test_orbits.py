@@ -372,16 +372,13 @@ def test_orbit_costs_motivating_and_multi_lap():
 @given(systems(max_states=7, max_out=4))
 def test_tiny_blocks_give_the_same_answer(system):
     """Row blocks of 1-3 transitions and sort blocks of 2 edges: the same exact answer as one block."""
-    import finite_empc.dp as dp
-    import finite_empc.orbits as orbits
+    from finite_empc import block_sizes
 
     if not simple_cycles(system):
         return
     ref = optimal_orbit(system)
-    old = dp.BLOCK, orbits.SORT_BLOCK
-    try:
-        for block in (1, 3):
-            dp.BLOCK, orbits.SORT_BLOCK = block, 2
+    for block in (1, 3):
+        with block_sizes(rows=block, sort=2):
             for x0 in (None, system.states[0]):
                 try:
                     want = ref if x0 is None else None
@@ -392,36 +389,30 @@ def test_tiny_blocks_give_the_same_answer(system):
                     assert got.positions == want.positions and got.unique == want.unique
                     assert np.array_equal(got.critical, want.critical)
                 check_certificate(system, got)
-    finally:
-        dp.BLOCK, orbits.SORT_BLOCK = old
 
 
 @settings(max_examples=60)
 @given(st.integers(1, 30), st.integers(0, 60), st.integers(0, 10**6))
 def test_pred_csr_matches_argsort(n, E, seed):
-    from finite_empc.orbits import _pred_csr
-    import finite_empc.orbits as orbits
+    from finite_empc import block_sizes
+    from finite_empc._csr import predecessors
 
     rng = np.random.default_rng(seed)
     src = rng.integers(0, n, E).astype(np.int32)
     dst = rng.integers(0, n, E).astype(np.int32)
     keep = rng.random(E) < 0.7
-    old = orbits.SORT_BLOCK
-    try:
-        orbits.SORT_BLOCK = 4
+    with block_sizes(sort=4):
         for k in (None, keep):
-            ptr, s_by_d = _pred_csr(n, src, dst, k)
+            ptr, s_by_d = predecessors(n, src, dst, k)
             sel = np.ones(E, bool) if k is None else k
             order = np.argsort(dst[sel], kind="stable")
             assert s_by_d.dtype == np.int32
             assert np.array_equal(s_by_d, src[sel][order])
             assert np.array_equal(np.diff(ptr), np.bincount(dst[sel], minlength=n))
-    finally:
-        orbits.SORT_BLOCK = old
 
 
 def test_graph_shares_the_system_arrays_when_nothing_is_pruned():
-    from finite_empc.orbits import _compress
+    from finite_empc.orbits._graph import _compress
 
     s = FiniteSystem.from_arrays([0, 0, 1, 2], [1, 2, 0, 0], [1.0, 2.0, 3.0, 4.0])
     g = _compress(s, np.ones(s.n_states, dtype=bool))

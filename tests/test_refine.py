@@ -108,7 +108,7 @@ def test_lde_mpc_transient_matches_the_paper_where_the_grid_does_not(coarse):
     assert abs(cl.final_average_cost() - cl.l_star - 2.34768645e-5) < 1e-9
     assert abs(cl.distance_to(ref)[-6:].max() - 0.0066234) < 1e-6
     assert cl.max_violation < 1e-9
-    from finite_empc.closed_loop import closed_loop
+    from finite_empc.mpc import closed_loop
 
     grid = closed_loop(s, s.locate(x1), horizon=15, steps=40, solution=lin, l_star=ref.l_star)
     assert float(grid.transient_performance(25, p=6)) - PAPER_TP_LINEAR[15] > 0.1  # the grid's transient error

@@ -1,4 +1,4 @@
-"""Tests of finite_empc.closed_loop against brute-force enumeration of input sequences.
+"""Tests of finite_empc.mpc against brute-force enumeration of input sequences.
 
 The reference closed loop re-solves the horizon-N problem at every solve
 instant by enumerating every feasible input sequence (no DP), picks the
@@ -19,9 +19,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import finite_empc.closed_loop as cl_module
+import finite_empc.mpc._feedback as cl_module
 from finite_empc import FiniteSystem, exponential, solve, weights
-from finite_empc.closed_loop import CostSwitch, closed_loop, horizon_sweep
+from finite_empc.mpc import CostSwitch, closed_loop, horizon_sweep
 from finite_empc.models import motivating_example
 
 HALF = exponential(Fraction(1, 2))
