@@ -87,7 +87,7 @@ def oscillator_study(spacing, *, aligned=False, table=False, report_stay=True):
     lstar_grid, period, cyc_states = orbit.l_star, orbit.period, list(orbit.states[:orbit.period])
     what = "optimal grid orbit"
     t_orbit = time.perf_counter() - t
-    xo = s.coordinates[cyc_states]
+    xo = s.points[cyc_states]
     dist = max(np.abs(xo - p).max(axis=1).min() for p in PAPER_ORBIT)
     print(f"{what} ({t_orbit:.1f} s): p*_grid = {period} (paper 6), l*_grid = {lstar_grid:.7f} "
           f"(paper {PAPER_LSTAR:.7f}; {100 * (lstar_grid - PAPER_LSTAR) / abs(PAPER_LSTAR):+.2f} %), "
@@ -124,7 +124,7 @@ def oscillator_study(spacing, *, aligned=False, table=False, report_stay=True):
     dev = [abs(tr_l[N] - TP_L[N - 2]) for N in range(15, 51)]
     print(f"LDE J^tr - paper for N >= 15: max |diff| {max(dev):.4f} (issue target 0.03), at N = {15 + int(np.argmax(dev))}")
     for k, cl in loops.items():
-        cyc = np.round(s.coordinates[list(cl.cycle.states)], 3).tolist()
+        cyc = np.round(s.points[list(cl.cycle.states)], 3).tolist()
         print(f"undiscounted N=27 from {k}: J_av - l*_grid = {cl.excess_average_cost:.4g}, period {cl.period}, "
               f"transient {cl.transient_length}, cycle {cyc if cl.period <= 6 else '...'}")
     if table:

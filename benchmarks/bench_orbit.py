@@ -64,7 +64,7 @@ def oscillator_grid(G: int = 55) -> FiniteSystem:
         inp.append(np.full(ok.sum(), u))
     return FiniteSystem.from_arrays(np.concatenate(src), np.concatenate(dst), np.concatenate(cost),
                                     input=np.concatenate(inp), n_states=G * G,
-                                    coordinates=np.c_[X, V].astype(float))
+                                    points=np.c_[X, V].astype(float))
 
 
 def best_of(f, repeat: int):

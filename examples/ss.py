@@ -24,8 +24,8 @@ for name, x0 in starts.items():
 try:
     from finite_empc.plot import plot_trajectories
 
-    ax = plot_trajectories([system.coordinates[list(loop.states)] for loop in loops.values()], list(loops),
-                           system.coordinates[list(orbit.states)], box=1.05)
+    ax = plot_trajectories([system.points[list(loop.states)] for loop in loops.values()], list(loops),
+                           system.points[list(orbit.states)], box=1.05)
     ax.figure.savefig(sys.argv[2] if len(sys.argv) > 2 else "ss.png", dpi=120)
 except ImportError as err:
     print(err)

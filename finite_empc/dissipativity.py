@@ -391,11 +391,11 @@ def orbit_distance(system: FiniteSystem, orbit: Orbit, *, inputs: str = "auto") 
     pos = orbit_positions(system, orbit)
     if inputs not in ("auto", "ignore", "discrete"):
         raise ValueError(f"inputs={inputs!r}: expected 'auto', 'ignore' or 'discrete'")
-    if system.coordinates is None:
+    if system.points is None:
         d = np.ones(system.n_transitions)
         d[pos] = 0.0
         return d
-    X = system.coordinates
+    X = system.points
     U = _input_coordinates(system.inputs) if inputs == "auto" else None
     best = np.full(system.n_transitions, np.inf)
     xt = X[system.tails]

@@ -46,7 +46,7 @@ trajectory. Construction is vectorised and chunked (``int32`` indices,
 Labels and coordinates
 ----------------------
 States are labelled ``0..n_states-1`` (integer indices, in grid order); their
-coordinates are ``system.coordinates[i]`` (shape ``(n_states, dim)``) and
+coordinates are ``system.points[i]`` (shape ``(n_states, dim)``) and
 :meth:`GriddedSystem.locate` returns the label of the state nearest to a point.
 Under the inner rule the input label of a transition is the label of its next
 state (``x+`` determines ``u``); :meth:`GriddedSystem.input_values` gives the
@@ -362,7 +362,7 @@ class GriddedSystem(FiniteSystem):
         --------
         >>> s = inner_linear_system(Grid.from_axes([0.0, 1.0, 2.0]), [[0.0]], [[1.0]], input_lo=[0.0],
         ...                         input_hi=[2.0], state_cost=lambda x: x[:, 0])
-        >>> s.locate([1.2]), s.coordinates[s.locate([1.2])]
+        >>> s.locate([1.2]), s.points[s.locate([1.2])]
         (1, array([1.]))
         """
         p = np.asarray(point, dtype=float).ravel()
@@ -377,7 +377,7 @@ class GriddedSystem(FiniteSystem):
         s = int(self._flat_to_state[self.grid.nearest(p)])
         if s >= 0:
             return s
-        return int(np.argmin(np.sum((self.coordinates - p) ** 2, axis=1)))
+        return int(np.argmin(np.sum((self.points - p) ** 2, axis=1)))
 
     def input_values(self, positions=None) -> np.ndarray:
         """Continuous inputs of transitions (all, or at the given CSR positions), shape ``(n, dim_u)``.
@@ -387,8 +387,8 @@ class GriddedSystem(FiniteSystem):
         pos = np.arange(self.n_transitions) if positions is None else np.asarray(positions, dtype=np.intp)
         if self.rule == "input grid":
             return self.input_points[np.asarray(self.inputs)[pos].astype(np.intp)]
-        x = self.coordinates[self.tails[pos]]
-        y = self.coordinates[self.heads[pos]]
+        x = self.points[self.tails[pos]]
+        y = self.points[self.heads[pos]]
         return _required_input(self.model["A"], self.model["Binv"], x, y)
 
     def path_inputs(self, states, inputs=None) -> np.ndarray:
@@ -408,7 +408,7 @@ class GriddedSystem(FiniteSystem):
             if inputs is None:
                 raise ValueError("path_inputs: an input-grid system needs the path's input labels")
             return self.input_points[np.asarray(list(inputs), dtype=np.intp)]
-        x = self.coordinates[idx]
+        x = self.points[idx]
         return _required_input(self.model["A"], self.model["Binv"], x[:-1], x[1:])
 
     def input_between(self, x, y) -> np.ndarray:
@@ -508,7 +508,7 @@ def _finish(cls, grid, source, target, cost_fn, state_cost, input_labels, rule, 
                          f"{coords[target[k]]}) is {costs[k]}; expected a finite real number")
     if len(source) <= DIRECT_ABOVE:
         system = cls.from_arrays(source, target, costs, input=input_labels, n_states=len(grid_index),
-                                 exact=False, atol=atol, rtol=rtol, coordinates=coords)
+                                 exact=False, atol=atol, rtol=rtol, points=coords)
     else:
         # Huge grids: from_arrays would copy the three arrays (its defensive copies double the peak
         # memory). They are valid by construction -- indices in range, sources sorted, (state, input)
@@ -516,7 +516,7 @@ def _finish(cls, grid, source, target, cost_fn, state_cost, input_labels, rule, 
         # else, so they go to the constructor directly; tests check both paths give the same system.
         inputs = target if input_labels is None else input_labels
         system = cls(range(len(grid_index)), source, target, costs, inputs, Arithmetic(False, atol, rtol),
-                     coordinates=coords)
+                     points=coords)
     return system._attach(grid, grid_index, rule, sc, model, input_points)
 
 

@@ -158,13 +158,13 @@ def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h
     Returns
     -------
     GriddedSystem
-        Labels ``0..n-1``; ``system.coordinates``, ``system.locate(point)``;
+        Labels ``0..n-1``; ``system.points``, ``system.locate(point)``;
         ``system.spacing`` is the pair of spacings used.
 
     Examples
     --------
     >>> s = harmonic_oscillator(spacing=0.1)
-    >>> all(np.allclose(s.coordinates[s.locate(x)], x, rtol=0, atol=1e-12)
+    >>> all(np.allclose(s.points[s.locate(x)], x, rtol=0, atol=1e-12)
     ...     for x in oscillator_initial_states().values())
     True
     """
@@ -231,7 +231,7 @@ def economic_growth(first_step: float = 1e-9, ratio: float = 1.06, *, lo: float 
     Examples
     --------
     >>> s = economic_growth(first_step=1e-3, ratio=1.5)
-    >>> s.n_states, float(s.coordinates[s.locate([2.234])][0]) == GROWTH_STEADY_STATE
+    >>> s.n_states, float(s.points[s.locate([2.234])][0]) == GROWTH_STEADY_STATE
     (40, True)
     """
     from .grid import Grid, graded_axis, inner_linear_system

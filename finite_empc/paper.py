@@ -321,19 +321,19 @@ def _oscillator_figures(run: _Run):
     loops = {k: closed_loop(s, x0[k], horizon=27, discount="undiscounted", steps=60, solution=sols[0], l_star=orbit)
              for k in ("x0^1", "x0^2", "x0^3")}
     elapsed = time.perf_counter() - t0
-    orbit_xy = s.coordinates[[s.index(v) for v in orbit.states]]
+    orbit_xy = s.points[[s.index(v) for v in orbit.states]]
 
     # Fig. 'ss'
     rows = []
     for k, cl in loops.items():
         for t, x in enumerate(cl.states):
-            rows.append((k, t, *s.coordinates[s.index(x)]))
+            rows.append((k, t, *s.points[s.index(x)]))
     rows += [("orbit", t, *xy) for t, xy in enumerate(orbit_xy)]
     run.write_csv("ss.csv", ["series", "t", "x1", "x2"], rows)
     if run.plt is not None:
         from .plot import plot_trajectories
 
-        ax = plot_trajectories([s.coordinates[[s.index(x) for x in cl.states]] for cl in loops.values()],
+        ax = plot_trajectories([s.points[[s.index(x) for x in cl.states]] for cl in loops.values()],
                                [f"from $x_0^{k[-1]}$" for k in loops], orbit_xy, box=1.05)
         ax.set_title("undiscounted MPC, N = 27")
         run.save(ax, "ss.png")

@@ -142,7 +142,7 @@ def _cycle_from(system, orbit):
     inputs = getattr(orbit, "inputs", None)
     if system.rule == "input grid" and inputs is None:
         raise ValueError("orbit: an input-grid system needs the orbit's inputs (an Orbit with .inputs)")
-    x = system.coordinates[idx]
+    x = system.points[idx]
     u = system.path_inputs(states + states[:1], None if inputs is None else list(inputs)[:len(idx)])
     return x, u, float(np.mean(system.model["cost"](x, u)))
 
@@ -439,7 +439,7 @@ class _ContinuousOCP:
 
 def _plan_vector(system: GriddedSystem, states, inputs=None) -> np.ndarray:
     """``z = (x_1..x_N, u_0..u_{N-1})`` of a grid state path (labels), inputs from the rule."""
-    x = system.coordinates[[system.index(s) for s in states[1:]]]
+    x = system.points[[system.index(s) for s in states[1:]]]
     return np.concatenate([x.ravel(), system.path_inputs(states, inputs).ravel()])
 
 

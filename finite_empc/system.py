@@ -62,11 +62,11 @@ class FiniteSystem:
         ``l(x, u)`` per CSR position (float64, or object holding int/Fraction).
     inputs : ndarray, shape (n_transitions,)
         Input label ``u`` per CSR position.
-    coordinates : ndarray of float, shape (n_states, dim), or None
-        Coordinates of each state where the system comes from a grid.
+    points : ndarray of float, shape (n_states, dim), or None
+        The point (coordinates) of each state where the system comes from a grid.
     """
 
-    def __init__(self, states, source, target, costs, inputs, arithmetic, *, coordinates=None, _index=None):
+    def __init__(self, states, source, target, costs, inputs, arithmetic, *, points=None, _index=None):
         n = len(states)
         source = np.asarray(source)
         # already sorted sources (the usual case, and huge gridded systems) need no permutation
@@ -84,7 +84,7 @@ class FiniteSystem:
         np.cumsum(counts, out=self.indptr[1:])
         self._order = order  # CSR position -> given transition index (None: identity)
         self._index = _index
-        self.coordinates = None if coordinates is None else np.asarray(coordinates, dtype=float)
+        self.points = None if points is None else np.asarray(points, dtype=float)
         for arr in (self.tails, self.heads, self.costs, self.inputs, self.indptr):
             arr.setflags(write=False)
 
@@ -329,7 +329,7 @@ class FiniteSystem:
     @classmethod
     def from_arrays(cls, source, target, cost, input=None, labels=None, *, n_states: int | None = None,
                     exact: bool | None = None, atol: float = DEFAULT_ATOL, rtol: float = DEFAULT_RTOL,
-                    coordinates=None) -> "FiniteSystem":
+                    points=None) -> "FiniteSystem":
         """Build a system from integer index arrays, without Python loops.
 
         Parameters
@@ -348,7 +348,7 @@ class FiniteSystem:
         n_states : int, optional
             Number of states when ``labels`` is not given (default: largest
             index + 1).
-        coordinates : array_like, shape (n_states, dim), optional
+        points : array_like, shape (n_states, dim), optional
             Coordinates of each state (gridded systems).
 
         Raises
@@ -432,7 +432,7 @@ class FiniteSystem:
                 raise ValueError(f"input must have shape ({E},), got {inputs.shape}")
             _check_pairs_unique(source, inputs, labels)
         return cls(labels if labels is not None else range(n), source, target, costs, inputs, arith,
-                   coordinates=coordinates)
+                   points=points)
 
     # ------------------------------------------------------------------ export
     def to_networkx(self):

@@ -25,7 +25,7 @@ function                                        statement of the paper
 orbit') is, on a plain system, the discrete metric: 0 for the orbit's
 transitions ``Pi(k)``, 1 for every other transition (so any ``eps < 1``
 counts exactly the points on the orbit). On a gridded system
-(``system.coordinates`` not None) it is the Euclidean distance of
+(``system.points`` not None) it is the Euclidean distance of
 ``(x, u)`` to the nearest ``Pi(k)``, from the state coordinates and, where the
 system provides them (``system.input_values()``), the input coordinates; a
 system without input coordinates uses the state part only. Every function

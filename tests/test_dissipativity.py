@@ -208,7 +208,7 @@ def test_orbit_distance_discrete_and_coordinates():
     assert orbit_distance(s, orb).tolist() == [1.0, 1.0, 0.0, 0.0]
     # the same system with coordinates x and numeric inputs u
     g = FiniteSystem.from_arrays(s.tails, s.heads, np.array([1.0, 1.0, 0.0, 1.5]), input=np.array([-1, 0, 1, 0]),
-                                 labels=s.states, coordinates=np.array([[-1.0], [0.0], [1.0]]))
+                                 labels=s.states, points=np.array([[-1.0], [0.0], [1.0]]))
     og = optimal_orbit(g)
     d = orbit_distance(g, og)
     # (-1, -1) vs (0, 1): sqrt(1 + 4); vs (1, 0): sqrt(4 + 1); (-1, 0) vs (0, 1): sqrt(1 + 1)

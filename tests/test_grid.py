@@ -168,8 +168,8 @@ def test_inner_rule_matches_brute_force_and_inputs_are_admissible():
     assert sorted(zip(s.tails.tolist(), s.heads.tolist())) == want
     u = s.input_values()
     assert np.all(u >= [-0.3 - 1e-9, -0.2 - 1e-9]) and np.all(u <= [0.25 + 1e-9, 0.3 + 1e-9])
-    x = s.coordinates[s.tails]
-    assert np.allclose(x @ A.T + u @ B.T, s.coordinates[s.heads])
+    x = s.points[s.tails]
+    assert np.allclose(x @ A.T + u @ B.T, s.points[s.heads])
     assert np.allclose(s.costs, x[:, 0] + u[:, 1])
 
 
@@ -215,7 +215,7 @@ def test_tiny_oscillator_grid_is_an_upper_bound():
     s = harmonic_oscillator(spacing=0.1, orbit_points=False)
     u = s.input_values()
     assert np.abs(u).max() <= 0.1 + 1e-9  # every transition is a feasible move
-    assert np.abs(s.coordinates).max() <= 1.0
+    assert np.abs(s.points).max() <= 1.0
     lstar_grid = karp_min_mean(s.n_states, s.tails, s.heads, s.costs)
     assert lstar_grid >= -0.205615697834115  # the paper's l* (Fig. 'optimal_period_length')
     assert lstar_grid < 0
@@ -232,7 +232,7 @@ def test_locate_initial_states_exactly_on_grid():
     s = harmonic_oscillator(spacing=0.05, orbit_points=False)
     for name, x in oscillator_initial_states().items():
         i = s.locate(x)
-        assert np.allclose(s.coordinates[i], x, atol=1e-12), name
+        assert np.allclose(s.points[i], x, atol=1e-12), name
 
 
 def test_locate_falls_back_to_nearest_remaining_state():
@@ -242,7 +242,7 @@ def test_locate_falls_back_to_nearest_remaining_state():
                             state_cost=lambda x: x[:, 0], admissible=lambda x, u: x[:, 0] > 0.5)
     assert s.n_states == 3
     assert t.n_states == 2 and t.grid_index.tolist() == [1, 2]
-    assert t.locate([-5.0]) == 0 and t.coordinates[0].tolist() == [1.0]
+    assert t.locate([-5.0]) == 0 and t.points[0].tolist() == [1.0]
     with pytest.raises(ValueError, match="coordinates"):
         t.locate([1.0, 2.0])
 
@@ -285,7 +285,7 @@ def test_direct_constructor_path_gives_the_same_system(monkeypatch, build):
     monkeypatch.setattr(grid_module, "DIRECT_ABOVE", 0)
     b = make()
     assert type(a) is type(b)
-    for name in ("indptr", "tails", "heads", "costs", "inputs", "coordinates", "grid_index"):
+    for name in ("indptr", "tails", "heads", "costs", "inputs", "points", "grid_index"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert a.states == b.states and a.transitions == b.transitions
     assert a.arithmetic == b.arithmetic

@@ -52,7 +52,7 @@ def test_coarse_grid_orbit_period_and_upper_bound(osc):
     assert orbit.period == 6
     assert orbit.l_star >= PAPER_LSTAR  # the inner rule's guarantee
     assert orbit.l_star <= 0.85 * PAPER_LSTAR  # within 15 % on this coarse grid
-    x = s.coordinates[list(orbit.states[:6])]
+    x = s.points[list(orbit.states[:6])]
     step = max(s.spacing)
     for p in PAPER_ORBIT:  # every paper orbit point has a grid orbit point within one spacing
         assert np.abs(x - p).max(axis=1).min() <= step
@@ -112,8 +112,8 @@ def test_growth_grid_contains_steady_state(growth):
     xs = GROWTH_STEADY_STATE
     assert xs == pytest.approx(2.2344, abs=1e-4)
     i = s.locate([xs])
-    assert s.coordinates[i, 0] == xs
-    assert np.all(5 * s.coordinates[s.tails, 0] ** 0.34 - s.coordinates[s.heads, 0] > 0)
+    assert s.points[i, 0] == xs
+    assert np.all(5 * s.points[s.tails, 0] ** 0.34 - s.points[s.heads, 0] > 0)
     ref = refine_orbit(s, [i])
     assert ref.l_star == pytest.approx(-math.log(5 * xs**0.34 - xs), abs=1e-12)
     assert abs(ref.gap) < 1e-12
@@ -152,7 +152,7 @@ def test_orbit_points_put_the_continuous_orbit_on_a_coarse_grid():
     assert orbit.period == 6
     assert abs(float(orbit.l_star) - (-0.20561567868961603)) < 1e-8
     assert float(plain.l_star) > float(orbit.l_star) + 0.03  # the plain coarse grid is far above
-    xy = s.coordinates[[s.index(x) for x in orbit.states]]
+    xy = s.points[[s.index(x) for x in orbit.states]]
     # the two x_1 coordinates near -0.0128 differ by 3e-10 and merge into one grid point
     assert max(np.abs(xy - p).max(axis=1).min() for p in OSCILLATOR_REFINED_ORBIT) < 1e-9
     with pytest.raises(ValueError, match="orbit_points"):

@@ -467,7 +467,7 @@ def test_gridded_distance_and_turnpike_count():
                 src.append(i)
                 dst.append(j)
     costs = np.array([abs(j - 2) + abs(i - j) for i, j in zip(src, dst)], dtype=float)
-    s = FiniteSystem.from_arrays(np.array(src), np.array(dst), costs, coordinates=np.arange(5.0).reshape(-1, 1))
+    s = FiniteSystem.from_arrays(np.array(src), np.array(dst), costs, points=np.arange(5.0).reshape(-1, 1))
     orbit = optimal_orbit(s)
     assert orbit.states == (2,) and orbit.l_star == 0
     planted = PlantedOrbit(orbit.states, orbit.inputs, orbit.positions, 0.0, 1, True)
