@@ -102,6 +102,38 @@ class Arithmetic:
         """``object`` in exact mode, ``float64`` in float mode."""
         return np.dtype(object) if self.exact else np.dtype(np.float64)
 
+    @property
+    def zero(self):
+        """0 of this mode (the int 0 in exact mode, 0.0 in float mode)."""
+        return 0 if self.exact else 0.0
+
+    @property
+    def one(self):
+        """1 of this mode (the int 1 in exact mode, 1.0 in float mode)."""
+        return 1 if self.exact else 1.0
+
+    @property
+    def undefined(self):
+        """The entry for "not defined here" in a per-transition result: ``None`` (exact) or NaN (float)."""
+        return None if self.exact else math.nan
+
+    def ratio(self, p: int, q: int = 1):
+        """``p / q`` for ints: ``Fraction(p, q)`` in exact mode, float otherwise."""
+        return Fraction(p, q) if self.exact else p / q
+
+    def from_ints(self, values: np.ndarray) -> np.ndarray:
+        """An integer array in this mode: Python ints in an object array (exact) or float64."""
+        return np.asarray(values).astype(object if self.exact else np.float64)
+
+    def allowance(self, atol: float, rtol: float, scale) -> float:
+        """A round-off allowance ``atol + rtol * scale`` in float mode, 0 in exact mode.
+
+        For the algorithms' own documented tolerances (Howard's stopping test,
+        the certificates of :mod:`finite_empc.orbits`), next to the system's
+        tie tolerance (:meth:`tie_bound`).
+        """
+        return 0 if self.exact else atol + rtol * float(scale)
+
     def number(self, value, what: str):
         """Convert one checked scalar to this mode (exact mode refuses floats).
 

@@ -74,9 +74,9 @@ class Discount:
             the system is exact.
         """
         if self.kind == "linear":
-            return Fraction(n - k, n) if arith.exact else (n - k) / n
+            return arith.ratio(n - k, n)
         if self.kind == "undiscounted":
-            return 1 if arith.exact else 1.0
+            return arith.one
         if self.kind == "exponential":
             b = arith.number(self.base, f"exponential discount base b={self.base!r}")
             return b**k
@@ -90,14 +90,14 @@ class Discount:
         ValueError
             For a custom (non-recursive) discount.
         """
-        one = 1 if arith.exact else 1.0
+        one = arith.one
         if self.kind == "linear":
-            return (n if arith.exact else float(n)), one, (Fraction(n) if arith.exact else float(n))
+            return n * one, one, arith.ratio(n)  # a_n = n: an int (exact) or a float
         if self.kind == "undiscounted":
-            return one, one, (Fraction(1) if arith.exact else 1.0)
+            return one, one, arith.ratio(1)
         if self.kind == "exponential":
             b = arith.number(self.base, f"exponential discount base b={self.base!r}")
-            return one, b, (Fraction(1) if arith.exact else 1.0)
+            return one, b, arith.ratio(1)
         raise ValueError(f"discount {self.name} is not recursive")
 
 

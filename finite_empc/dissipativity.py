@@ -197,7 +197,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
     if not base[system.tails[orbit_pos]].all():
         raise ValueError(f"orbit {orbit.pairs!r} is not reachable from {reachable_from!r}")
     arith = system.arithmetic
-    one = 1 if arith.exact else 1.0
+    one = arith.one
     lstar = arith.number(orbit.l_star, "orbit.l_star")
     on_orbit = np.zeros(system.n_transitions, dtype=bool)
     on_orbit[orbit_pos] = True
@@ -232,7 +232,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
         B = int(np.count_nonzero(~np.isin(cyc, orbit_loc)))
         if B == 0:  # float round-off only: an orbit lap looked negative
             break
-        new = arith.divide(A, int(B)) if arith.exact else A / B
+        new = arith.divide(A, int(B))
         if bounded and not new < m:
             break
         bounded = True
@@ -273,7 +273,7 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
     lam = lam - shift
     consid = base[system.tails]
     rot = np.empty(system.n_transitions, dtype=arith.dtype)
-    rot[...] = None if arith.exact else np.nan
+    rot[...] = arith.undefined
     cp = np.flatnonzero(consid)
     rot[cp] = rotated(system.costs[cp], system.tails[cp], system.heads[cp], lstar, lam)
     # the certificate, in both modes: rotated cost >= 0 on the orbit, >= the margin off it
@@ -437,7 +437,8 @@ class Reachability:
     orbit : Orbit
     steps : dict
         State -> least number of steps to reach a state of ``Pi*_X`` (0 on
-        the orbit, ``inf`` if it cannot be reached).
+        the orbit, ``-1`` if it cannot be reached: the one encoding of
+        "unreachable" in the library).
     unreachable : tuple
         The states from which the orbit cannot be reached.
     reach_steps : int
@@ -468,7 +469,7 @@ class Reachability:
             if x not in self.steps:
                 raise ValueError(f"unknown state {x!r}")
             s = self.steps[x]
-            if s == INF:
+            if s < 0:
                 raise ValueError(f"the orbit cannot be reached from state {x!r}")
             worst = max(worst, s)
         return worst
@@ -503,7 +504,7 @@ def reachability(system: FiniteSystem, orbit: Orbit | None = None) -> Reachabili
         orbit = optimal_orbit(system)
     pos = orbit_positions(system, orbit)
     dist = steps_to(system.n_states, system.tails, system.heads, system.tails[pos])
-    steps = {s: (int(d) if d >= 0 else INF) for s, d in zip(system.states, dist.tolist())}
+    steps = dict(zip(system.states, dist.tolist()))  # -1: the orbit is unreachable
     unreachable = tuple(s for s, d in zip(system.states, dist.tolist()) if d < 0)
     return Reachability(orbit=orbit, steps=steps, unreachable=unreachable, reach_steps=max(1, int(dist.max())),
                         local_steps=local_controllability_steps(system, orbit))

@@ -175,13 +175,13 @@ class Solution:
                 U, s = self._pass(n)
                 self._U.append(U[-1])
                 self._s.append(s[-1])
-                self._d.append(Fraction(1) if arith.exact else 1.0)  # exact: int / int would give a float
+                self._d.append(arith.ratio(1))  # exact: int / int would give a float
 
     # custom discounts: the backward pass of horizon n, steps j = 1..n use w_n(n - j)
     def _pass(self, n):
         if n not in self._passes:
             arith = self.system.arithmetic
-            one = 1 if arith.exact else 1.0
+            one = arith.one
             coefs = [(self.discount.weight(n, n - j, arith), one) for j in range(1, n + 1)]
             self._passes[n] = (coefs, *_backward(self.system, coefs))
             while len(self._passes) > 4:

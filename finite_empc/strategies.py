@@ -49,6 +49,7 @@ from hypothesis import assume
 from hypothesis import strategies as st
 from hypothesis.errors import InvalidArgument
 
+from ._args import check_int
 from .dp import solve
 from .system import FiniteSystem
 
@@ -59,11 +60,7 @@ PERTURBATION_DENOMINATOR = 997
 
 
 def _check_int(value, name, lo=None):
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise InvalidArgument(f"{name}={value!r}: expected an int")
-    if lo is not None and value < lo:
-        raise InvalidArgument(f"{name}={value!r}: expected an int >= {lo}")
-    return value
+    return check_int(value, name, lo, error=InvalidArgument)
 
 
 def _check_bool(value, name, allow_none=False):

@@ -230,10 +230,10 @@ def test_reachability_brute_force(system):
     G.add_edges_from(zip(system.tails.tolist(), system.heads.tolist()))
     targets = {system.index(x) for x in orb.states}
     for v in range(system.n_states):
-        d = min((nx.shortest_path_length(G, v, t) for t in targets if nx.has_path(G, v, t)), default=math.inf)
+        d = min((nx.shortest_path_length(G, v, t) for t in targets if nx.has_path(G, v, t)), default=-1)
         assert r.steps[system.states[v]] == d
-    assert set(r.unreachable) == {x for x, d in r.steps.items() if d == math.inf}
-    finite = [d for d in r.steps.values() if d != math.inf]
+    assert set(r.unreachable) == {x for x, d in r.steps.items() if d == -1}
+    finite = [d for d in r.steps.values() if d != -1]
     assert r.reach_steps == max(1, max(finite))
     assert r.local_steps == orb.period  # minimal orbit: M' = p*
 
@@ -245,7 +245,7 @@ def test_reachability_motivating_and_errors():
     assert r.reach_steps_from([-1, 0]) == 1
     s2 = FiniteSystem.from_transitions([(0, 0, 0, 0), (1, 0, 1, 1)])
     r2 = reachability(s2)
-    assert r2.unreachable == (1,) and r2.steps[1] == math.inf
+    assert r2.unreachable == (1,) and r2.steps[1] == -1
     with pytest.raises(ValueError, match="cannot be reached from state 1"):
         r2.reach_steps_from([1])
     with pytest.raises(ValueError, match="unknown state 9"):

@@ -200,9 +200,9 @@ def _check_certificate(g: _Graph, lstar, lam, what: str) -> np.ndarray:
     arith = g.arith
     scale = g.cost_scale()
     exact = arith.exact
-    cert_tol = 0.0 if exact else (CERT_ATOL + CERT_RTOL * (scale + (float(np.abs(lam).max()) if len(lam) else 0.0))
-                                  + 2 * g.howard_tol)
-    crit_tol = 0.0 if exact else g.howard_tol
+    cert_tol = arith.allowance(CERT_ATOL + 2 * g.howard_tol, CERT_RTOL,
+                               scale + (float(np.abs(lam).max()) if len(lam) else 0.0))
+    crit_tol = arith.allowance(g.howard_tol, 0.0, 0.0)
     crit = np.zeros(len(g.heads), dtype=bool)
     for r0, r1, lo, hi in g.blocks():
         lh = lam.take(g.heads[lo:hi])

@@ -232,8 +232,8 @@ def _howard(g: _Graph, max_iter: int = 100_000):
     """
     arith = g.arith
     scale = g.cost_scale()
-    zero = 0 if arith.exact else 0.0
-    tol_eta = zero if arith.exact else HOWARD_ATOL + HOWARD_RTOL * scale
+    zero = arith.zero
+    tol_eta = arith.allowance(HOWARD_ATOL, HOWARD_RTOL, scale)
     policy = _improve(g, None, _lookahead(g, LOOKAHEAD), None, zero, zero, False)
     it = 0
     while True:
@@ -279,7 +279,7 @@ def _howard_potential(g: _Graph, eta, x, lstar):
     """
     arith = g.arith
     lam = -x
-    tol = 0.0 if arith.exact else HOWARD_ATOL + HOWARD_RTOL * g.cost_scale()
+    tol = arith.allowance(HOWARD_ATOL, HOWARD_RTOL, g.cost_scale())
     rank = _classes(arith, eta, tol)
     if rank.max() > 0:
         K = 0
@@ -291,5 +291,5 @@ def _howard_potential(g: _Graph, eta, x, lstar):
             tc, hc = t[cross], h[cross]
             need = -rotated(g.block_costs(lo, hi)[cross], tc, hc, lstar, lam)
             K = max(K, need.max())
-        lam = lam - K * (rank.astype(object) if arith.exact else rank)
+        lam = lam - K * arith.from_ints(rank)
     return lam
