@@ -25,10 +25,15 @@ import time
 
 import numpy as np
 
-from finite_empc.mpc import closed_loop, horizon_sweep
+from finite_empc.continuous.refine import axis_points, refine_orbit
 from finite_empc.dp import bellman_step, solve
-from finite_empc.refine import axis_points, refine_orbit
-from finite_empc.models import GROWTH_STEADY_STATE, economic_growth, harmonic_oscillator, oscillator_initial_states
+from finite_empc.models import (
+    GROWTH_STEADY_STATE,
+    economic_growth,
+    harmonic_oscillator,
+    oscillator_initial_states,
+)
+from finite_empc.mpc import closed_loop, horizon_sweep
 from finite_empc.orbits import optimal_orbit
 from finite_empc.paper import paper_series, wait_or_leave
 

@@ -1,4 +1,4 @@
-"""Benchmark: refined continuous closed loops (:func:`finite_empc.refine.refine_closed_loop`).
+"""Benchmark: refined continuous closed loops (:func:`finite_empc.continuous.refine.refine_closed_loop`).
 
 On the oscillator's default grid (spacing 0.01 with the refined orbit's
 points), one LDE-MPC closed loop from ``x0^1`` (42 steps, the paper run's
@@ -23,7 +23,7 @@ import contextlib
 import multiprocessing
 import time
 
-import finite_empc.refine as refine
+import finite_empc.continuous.refine as refine
 from finite_empc import optimal_orbit, solve
 from finite_empc.models import harmonic_oscillator, oscillator_initial_states
 from finite_empc.paper import paper_series

@@ -11,9 +11,9 @@ Run: python examples/tp_refined.py [SPACING] [N ...]   (default 0.04, N = 15 18 
 import sys
 
 from finite_empc import optimal_orbit, solve
+from finite_empc.continuous.refine import refine_closed_loop, refine_orbit
 from finite_empc.models import harmonic_oscillator, oscillator_initial_states
 from finite_empc.paper import paper_series
-from finite_empc.refine import refine_closed_loop, refine_orbit
 
 spacing = float(sys.argv[1]) if len(sys.argv) > 1 else 0.04
 horizons = [int(a) for a in sys.argv[2:]] or [15, 18, 24, 30]

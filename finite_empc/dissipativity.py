@@ -366,12 +366,14 @@ def orbit_distance(system: FiniteSystem, orbit: Orbit, *, inputs: str = "auto") 
     system : FiniteSystem
     orbit : Orbit
     inputs : {"auto", "ignore", "discrete"}
-        Only used where the system has ``coordinates``: how the input enters
-        ``||(x, u) - Pi(k)||``. ``"auto"``: Euclidean in the input values where
-        every input label is a real number or a tuple of real numbers of one
-        length, else ignored; ``"ignore"``: state coordinates only (the
-        distance ``||x||_{Pi_X}``); ``"discrete"``: add 1 (in the Euclidean
-        sum) where the input label differs from ``Pi_U(k)``.
+        Only used where the system has ``points``: how the input enters
+        ``||(x, u) - Pi(k)||``. ``"auto"``: Euclidean in the input values,
+        which are ``system.input_values()`` where the system has them (a
+        gridded system: its continuous inputs, whatever its input labels are),
+        else the input labels where every one is a real number or a tuple of
+        real numbers of one length, else ignored; ``"ignore"``: state
+        coordinates only (the distance ``||x||_{Pi_X}``); ``"discrete"``: add 1
+        (in the Euclidean sum) where the input label differs from ``Pi_U(k)``.
 
     Returns
     -------
@@ -396,7 +398,7 @@ def orbit_distance(system: FiniteSystem, orbit: Orbit, *, inputs: str = "auto") 
         d[pos] = 0.0
         return d
     X = system.points
-    U = _input_coordinates(system.inputs) if inputs == "auto" else None
+    U = _input_coordinates(system) if inputs == "auto" else None
     best = np.full(system.n_transitions, np.inf)
     xt = X[system.tails]
     for p in pos:
@@ -412,11 +414,19 @@ def orbit_distance(system: FiniteSystem, orbit: Orbit, *, inputs: str = "auto") 
     return best
 
 
-def _input_coordinates(inputs: np.ndarray):
-    """Inputs as an ``(E, m)`` float array if they are all numbers or equal-length number tuples."""
+def _input_coordinates(system: FiniteSystem):
+    """The inputs as an ``(E, m)`` float array, or None.
+
+    ``system.input_values()`` where the system has it (gridded systems: under
+    the inner rule the labels are next-state indices, not inputs); else the
+    input labels if they are all numbers or equal-length number tuples.
+    """
     import numbers
 
-    vals = inputs.tolist()
+    values = getattr(system, "input_values", None)
+    if callable(values):
+        return np.asarray(values(), dtype=float).reshape(system.n_transitions, -1)
+    vals = system.inputs.tolist()
     if all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in vals):
         return np.asarray(vals, dtype=float).reshape(-1, 1)
     if vals and all(isinstance(v, tuple) for v in vals) and len({len(v) for v in vals}) == 1 and all(

@@ -90,7 +90,7 @@ def oscillator_initial_states(w0: float = 2 * math.pi / 6, u_max: float = 0.1) -
 
 
 #: The optimal 6-periodic orbit of Example 'Harmonic oscillator' (paper's parameters), one lap of
-#: states: computed by :func:`finite_empc.refine.refine_orbit` (SLSQP) from the optimal orbit of
+#: states: computed by :func:`finite_empc.continuous.refine.refine_orbit` (SLSQP) from the optimal orbit of
 #: ``harmonic_oscillator(0.04, orbit_points=False)``; mean cost -0.20561567868961603 (the paper: -0.2056157). Used by
 #: ``harmonic_oscillator(orbit_points=True)`` to put this orbit on the grid without needing scipy.
 OSCILLATOR_REFINED_ORBIT = np.array([
@@ -143,13 +143,15 @@ def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h
         ``u_max``, so pass False for other parameters): the continuous optimal
         orbit is then a grid cycle, ``p*_grid = 6`` and ``l*_grid = l*`` up to
         ``tol`` on every spacing. The grid still restricts transients (the
-        paths towards the orbit) to grid points; :func:`finite_empc.refine.refine_closed_loop`
-        removes that error locally. False gives the plain uniform grid.
+        paths towards the orbit) to grid points;
+        :func:`finite_empc.continuous.refine.refine_closed_loop` removes that
+        error locally. False gives the plain uniform grid.
     extra : pair of sequences of float
         Extra points for the ``x_1`` and the ``x_2`` axis, e.g. the coordinates
-        of a refined orbit (:func:`finite_empc.refine.axis_points` of a
-        :func:`~finite_empc.refine.refine_orbit` result): then that continuous
-        orbit is a grid cycle and ``l*_grid`` is ``l*`` up to ``tol``.
+        of a refined orbit (:func:`finite_empc.continuous.refine.axis_points`
+        of a :func:`~finite_empc.continuous.refine.refine_orbit` result): then
+        that continuous orbit is a grid cycle and ``l*_grid`` is ``l*`` up to
+        ``tol``.
     tol : float
         Tolerance on the input bounds.
     atol, rtol : float
@@ -159,7 +161,8 @@ def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h
     -------
     GriddedSystem
         Labels ``0..n-1``; ``system.points``, ``system.locate(point)``;
-        ``system.spacing`` is the pair of spacings used.
+        ``system.spacing`` is the pair of spacings used, ``system.model`` the
+        continuous problem (a :class:`~finite_empc.grid.GridModel`).
 
     Examples
     --------
@@ -180,17 +183,16 @@ def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h
     if orbit_points:
         if (w0, h, x_max, u_max) != (2 * math.pi / 6, 1.0, 1.0, 0.1):
             raise ValueError("orbit_points=True: the stored orbit is for the paper's w0 = 2 pi/6, h = 1, "
-                             "x_max = 1, u_max = 0.1; pass orbit_points=False, or refine an orbit for other parameters with refine.refine_orbit")
+                             "x_max = 1, u_max = 0.1; pass orbit_points=False, or refine an orbit for other "
+                             "parameters with finite_empc.continuous.refine.refine_orbit")
         extra = tuple(np.concatenate([np.asarray(extra[j], dtype=float), OSCILLATOR_REFINED_ORBIT[:, j]])
                       for j in range(2))
     axes = [uniform_axis(-x_max, x_max, spacing=st, align=x0["x0^1"][j], include_ends=True,
                          extra=np.clip(np.asarray(extra[j], dtype=float), -x_max, x_max))
             for j, st in enumerate(steps)]
     A, B = oscillator_matrices(w0, h)
-    system = inner_linear_system(Grid.from_axes(*axes), A, B, input_lo=-u_max, input_hi=u_max,
-                                 state_cost=lambda x: x[:, 0] ** 3, tol=tol, atol=atol, rtol=rtol)
-    system.spacing = steps
-    return system
+    return inner_linear_system(Grid.from_axes(*axes), A, B, input_lo=-u_max, input_hi=u_max,
+                               state_cost=lambda x: x[:, 0] ** 3, tol=tol, atol=atol, rtol=rtol, spacing=steps)
 
 
 #: Optimal steady state of Example 'Economic growth': ``argmax 5 x^0.34 - x = 1.7**(1/0.66)``.
@@ -241,7 +243,6 @@ def economic_growth(first_step: float = 1e-9, ratio: float = 1.06, *, lo: float 
     def cost(x, u):
         return -np.log(5 * x[:, 0] ** 0.34 - u[:, 0])
 
-    system = inner_linear_system(Grid.from_axes(axis), [[0.0]], [[1.0]], input_lo=lo, input_hi=hi, cost=cost,
-                                 admissible=lambda x, u: 5 * x[:, 0] ** 0.34 - u[:, 0] > 0, tol=0.0,
-                                 atol=atol, rtol=rtol)
-    return system
+    return inner_linear_system(Grid.from_axes(axis), [[0.0]], [[1.0]], input_lo=lo, input_hi=hi, cost=cost,
+                               admissible=lambda x, u: 5 * x[:, 0] ** 0.34 - u[:, 0] > 0, tol=0.0,
+                               atol=atol, rtol=rtol)

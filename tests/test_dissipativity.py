@@ -304,3 +304,29 @@ def test_storage_on_a_zero_tolerance_float_system():
     off = ~cert.on_orbit & np.isfinite(rot)
     assert np.all(rot[off] >= cert.margin - 1e-9)
     assert np.all(np.abs(rot[cert.on_orbit]) <= 1e-9)
+
+
+# ------------------------------------------------------------------ distance on a gridded system
+def test_default_distance_on_a_gridded_oscillator_uses_the_continuous_inputs():
+    """Regression: under the inner rule the input labels are next-state indices; the default distance
+    ("auto") must be Euclidean in (state point, continuous input), not in (state point, label)."""
+    from finite_empc.models import harmonic_oscillator, oscillator_matrices
+
+    s = harmonic_oscillator(spacing=0.2, orbit_points=False)
+    orbit = optimal_orbit(s)
+    d = orbit_distance(s, orbit)
+    # brute force: u = B^{-1}(y - A x) per transition, solved independently of the grid module
+    A, B = oscillator_matrices()
+    x, y = s.points[s.tails], s.points[s.heads]  # per CSR position, as orbit_distance returns
+    u = [np.linalg.solve(B, b - A @ a) for a, b in zip(x, y)]
+    assert max(np.abs(v).max() for v in u) <= 0.1 + 1e-9
+    on = [s.index(a) for a in orbit.states]
+    on_u = [np.linalg.solve(B, s.points[on[(k + 1) % len(on)]] - A @ s.points[on[k]]) for k in range(len(on))]
+    brute = [min(math.sqrt(np.sum((a - s.points[i]) ** 2) + np.sum((v - w) ** 2)) for i, w in zip(on, on_u))
+             for a, v in zip(x, u)]
+    assert np.allclose(d, brute, rtol=0, atol=1e-12)
+    assert d.max() < 1  # labels as inputs gave 32.0
+    assert d.max() == pytest.approx(0.7814713760748362, rel=1e-9)
+    assert np.all(d[list(orbit.positions)] == 0)
+    ignore = orbit_distance(s, orbit, inputs="ignore")
+    assert np.all(d >= ignore) and ignore.max() == pytest.approx(0.774400683534087, rel=1e-9)

@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from finite_empc.continuous.refine import refine_orbit
 from finite_empc.grid import (
     Grid,
     GriddedSystem,
@@ -18,7 +19,6 @@ from finite_empc.grid import (
     uniform_axis,
 )
 from finite_empc.models import harmonic_oscillator, oscillator_initial_states
-from finite_empc.refine import refine_orbit
 
 
 # ------------------------------------------------------------------ independent brute force
@@ -273,7 +273,7 @@ def test_input_grid_matches_brute_force_and_permutation_of_inputs():
 
 @pytest.mark.parametrize("build", ["inner", "input grid"])
 def test_direct_constructor_path_gives_the_same_system(monkeypatch, build):
-    import finite_empc.grid as grid_module
+    import finite_empc.grid.rules as grid_module
 
     def make():
         if build == "inner":
@@ -295,3 +295,90 @@ def test_non_finite_cost_is_named():
     g = Grid.from_axes([0.0, 1.0, 2.0])
     with pytest.raises(ValueError, match="cost of transition"), np.errstate(divide="ignore", invalid="ignore"):
         inner_linear_system(g, [[0.0]], [[1.0]], input_lo=0, input_hi=2, state_cost=lambda x: np.log(x[:, 0] - 1))
+
+
+# ------------------------------------------------------------------ the model, the inputs, the spacing: fields
+def test_model_is_a_frozen_grid_model_with_the_continuous_problem():
+    import dataclasses
+
+    from finite_empc.grid import GridModel
+
+    A = np.array([[0.5, -0.8], [0.8, 0.5]])
+    B = np.array([[0.9, -0.3], [0.2, 1.1]])
+    g = Grid.from_axes(np.linspace(-1, 1, 5), np.linspace(-1, 1, 4))
+    s = inner_linear_system(g, A, B, input_lo=-0.3, input_hi=0.3, cost=lambda x, u: x[:, 0] + u[:, 1])
+    m = s.model
+    assert isinstance(m, GridModel) and m.linear and m.tol == 1e-9
+    assert m.state_lo.tolist() == [-1, -1] and m.state_hi.tolist() == [1, 1]
+    assert m.input_lo.tolist() == [-0.3, -0.3] and m.input_hi.tolist() == [0.3, 0.3]
+    assert np.array_equal(m.A, A) and np.allclose(m.Binv @ B, np.eye(2))
+    x = np.array([[0.1, 0.2]])
+    u = np.array([[0.05, -0.1]])
+    assert np.allclose(m.f(x, u), x @ A.T + u @ B.T)
+    assert np.allclose(m.required_input(x, m.f(x, u)), u)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.A = np.eye(2)
+    with pytest.raises(ValueError):
+        m.state_lo[0] = 5.0  # read-only
+    t = input_grid_system(Grid.from_axes(np.linspace(0, 1, 5)), lambda x, u: x + u, [-0.3, 0.0, 0.3],
+                          cost=lambda x, u: u[:, 0] ** 2)
+    assert not t.model.linear and t.model.A is None and t.model.input_lo.tolist() == [-0.3]
+    with pytest.raises(ValueError, match="linear"):
+        t.model.required_input(x[:, :1], x[:, :1])
+
+
+def test_grid_model_checks_its_fields():
+    from finite_empc.grid import GridModel
+
+    ok = dict(f=lambda x, u: u, cost=lambda x, u: x[:, 0], state_lo=[0.0], state_hi=[1.0], input_lo=[0.0],
+              input_hi=[1.0])
+    with pytest.raises(ValueError, match="both"):
+        GridModel(**ok, A=[[1.0]])
+    with pytest.raises(ValueError, match="shapes"):
+        GridModel(**ok, A=np.eye(2), B=np.eye(2))
+    with pytest.raises(TypeError, match="cost"):
+        GridModel(**{**ok, "cost": 3.0})
+    with pytest.raises(ValueError, match="finite"):
+        GridModel(**{**ok, "state_hi": [np.inf]})
+
+
+@pytest.mark.parametrize("rule", ["inner", "input grid"])
+def test_input_values_are_one_float_array_computed_once(rule):
+    if rule == "inner":
+        s = harmonic_oscillator(spacing=0.2, orbit_points=False)
+    else:
+        s = input_grid_system(Grid.from_axes(np.linspace(0, 1, 6)), lambda x, u: 0.8 * x + u, [-0.3, 0.0, 0.17, 0.4],
+                              cost=lambda x, u: x[:, 0] - u[:, 0] ** 2)
+    u = s.input_values()
+    assert u.dtype == float and u.shape == (s.n_transitions, s.model.input_dim)
+    assert s.input_values() is u and not u.flags.writeable
+    pos = [0, s.n_transitions - 1, 3]
+    assert np.array_equal(s.input_values(pos), u[pos])
+    x = s.points[s.tails]
+    if rule == "inner":
+        assert np.allclose(s.model.f(x, u), s.points[s.heads])
+    else:
+        assert np.array_equal(u[:, 0], np.array([-0.3, 0.0, 0.17, 0.4])[s.inputs.astype(int)])
+
+
+def test_spacing_is_a_constructor_field():
+    s = harmonic_oscillator(spacing=0.2, orbit_points=False)
+    assert isinstance(s.spacing, tuple) and len(s.spacing) == 2 and max(s.spacing) <= 0.2
+    t = inner_linear_system(Grid.from_axes([0.0, 0.5, 1.0]), [[0.0]], [[1.0]], input_lo=0, input_hi=1,
+                            state_cost=lambda x: x[:, 0], spacing=[0.5])
+    assert t.spacing == (0.5,)
+    assert shift_system([0.0, 1.0]).spacing is None
+    assert s.with_tolerance(1e-6).spacing == s.spacing and s.with_tolerance(1e-6).model is s.model
+
+
+def test_prune_removes_a_long_chain_of_dead_ends():
+    # 0 -> 1 -> ... -> n-1 (a dead end), and a self-loop at 0: only 0 survives, after n - 1 rounds
+    n = 200
+    src = np.concatenate([np.arange(n - 1), [0]])
+    tgt = np.concatenate([np.arange(1, n), [0]])
+    alive, keep = prune_dead_ends(n, src, tgt)
+    assert np.flatnonzero(alive).tolist() == [0]
+    assert keep.tolist() == [False] * (n - 1) + [True]
+    # every state alive: nothing to prune, every transition kept
+    alive, keep = prune_dead_ends(3, np.array([0, 1, 2]), np.array([1, 2, 0]))
+    assert alive.all() and keep.all()

@@ -5,9 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from finite_empc.mpc import closed_loop, horizon_sweep
+from finite_empc.continuous.refine import axis_points, refine_orbit
 from finite_empc.dp import solve
-from finite_empc.refine import axis_points, refine_orbit
 from finite_empc.models import (
     GROWTH_STEADY_STATE,
     economic_growth,
@@ -15,6 +14,7 @@ from finite_empc.models import (
     oscillator_initial_states,
     oscillator_matrices,
 )
+from finite_empc.mpc import closed_loop, horizon_sweep
 from finite_empc.orbits import optimal_orbit
 
 #: The paper's numbers (Fig. 'optimal_period_length', Fig. 'ss', Fig. 'conv_speed').

@@ -1,13 +1,17 @@
-"""Tests of finite_empc.refine: local continuous refinement of grid orbits and MPC closed loops."""
+"""Tests of finite_empc.continuous.refine: local continuous refinement of grid orbits and MPC closed loops."""
 
 import numpy as np
 import pytest
 
+from finite_empc.continuous.refine import refine_closed_loop, refine_orbit
 from finite_empc.dp import solve
 from finite_empc.grid import Grid, inner_linear_system
-from finite_empc.models import harmonic_oscillator, motivating_example, oscillator_initial_states
+from finite_empc.models import (
+    harmonic_oscillator,
+    motivating_example,
+    oscillator_initial_states,
+)
 from finite_empc.orbits import optimal_orbit
-from finite_empc.refine import refine_closed_loop, refine_orbit
 
 pytest.importorskip("scipy")
 
@@ -176,7 +180,7 @@ def test_bad_arguments_are_named(coarse):
 
 # ------------------------------------------------------------------ open loops
 def test_open_loop_matches_least_squares_and_checks_its_plan():
-    from finite_empc.refine import refine_open_loop
+    from finite_empc.continuous.refine import refine_open_loop
 
     s = shift_system(list(np.linspace(0, 1, 11)), cost=lambda x, u: (u[:, 0] - x[:, 0]) ** 2 + (x[:, 0] - A_TARGET) ** 2)
     N = 4

@@ -30,60 +30,36 @@ constraint violation.
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .arithmetic import Arithmetic
-from .mpc._feedback import _reference as _closed_loop_reference
-from .mpc._feedback import _resolve_solution
-from .discount import as_discount, check_horizon
-from .dp import Solution
-from .grid import GriddedSystem
-from .orbits import optimal_orbit
+from .. import _performance
+from .._args import check_count, check_horizon, resolve_l_star
+from ..discount import as_discount
+from ..dp import Solution
+from ..grid import GriddedSystem
+from ..mpc._feedback import _resolve_solution
+from ..orbits import optimal_orbit
+from ._slsqp import (
+    _FLOAT,
+    FD_STEP,
+    SEED_TIE,
+    VIOLATION_LIMIT,
+    _box_violation,
+    _ContinuousOCP,
+    _cycle_from,
+    _lowest,
+    _minimize,
+    _one_blas_thread,
+    _plan_vector,
+    _seeds,
+    _solve_cycle,
+    _weights,
+)
 
 __all__ = ["Refinement", "refine_orbit", "axis_points", "RefinedOpenLoop", "refine_open_loop", "RefinedClosedLoop",
-           "refine_closed_loop"]
-
-#: Relative step of the central differences used for cost gradients (and for
-#: the Jacobian of ``f`` when the model is not linear): ``eps**(1/3)``, so the
-#: gradient error is about ``1e-11`` relative for smooth costs.
-FD_STEP = float(np.finfo(float).eps ** (1 / 3))
-#: Two local optima whose costs differ by at most this (absolute) count as the
-#: same when seeds are compared; the first seed (the grid's) wins such ties.
-SEED_TIE = 1e-10
-
-
-def _minimize():
-    try:
-        from scipy.optimize import minimize
-    except ImportError:  # pragma: no cover - scipy is installed in CI
-        raise ImportError("the refinement needs scipy: pip install finite_empc[refine]") from None
-    return minimize
-
-
-def _one_blas_thread():
-    """Context limiting BLAS to one thread during the local solves.
-
-    SLSQP's subproblems are small dense solves; a multi-threaded OpenBLAS
-    makes them slower, much slower when the other cores are busy
-    (``benchmarks/bench_refine.py``: 1.7x idle, 5.2x with the second core
-    busy). threadpoolctl (in the ``refine`` extra) sets the limit at run time;
-    without it the solves run unchanged.
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl comes with the refine and test extras
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
-
-
-def _box_bounds(model: dict, n: int):
-    """SLSQP bounds of ``z = (n states, n inputs)`` from the model's boxes, and the same as ``lo``, ``hi`` arrays."""
-    lo = np.concatenate([np.tile(model["state_lo"], n), np.tile(model["input_lo"], n)]).astype(float)
-    hi = np.concatenate([np.tile(model["state_hi"], n), np.tile(model["input_hi"], n)]).astype(float)
-    return list(zip(lo, hi)), lo, hi
+           "refine_closed_loop", "FD_STEP", "SEED_TIE", "VIOLATION_LIMIT"]
 
 
 def _check_gridded(system):
@@ -130,23 +106,6 @@ class Refinement:
     minimal_period: int
 
 
-def _cycle_from(system, orbit):
-    if orbit is None:
-        orbit = optimal_orbit(system)
-    states = list(getattr(orbit, "states", orbit))
-    if len(states) >= 2 and states[0] == states[-1] and getattr(orbit, "period", len(states)) == len(states) - 1:
-        states = states[:-1]
-    idx = np.array([system.index(s) for s in states], dtype=np.intp)
-    if len(idx) == 0:
-        raise ValueError("orbit: expected at least one state")
-    inputs = getattr(orbit, "inputs", None)
-    if system.rule == "input grid" and inputs is None:
-        raise ValueError("orbit: an input-grid system needs the orbit's inputs (an Orbit with .inputs)")
-    x = system.points[idx]
-    u = system.path_inputs(states + states[:1], None if inputs is None else list(inputs)[:len(idx)])
-    return x, u, float(np.mean(system.model["cost"](x, u)))
-
-
 def refine_orbit(system: GriddedSystem, orbit=None, *, ftol: float = 1e-15, maxiter: int = 500) -> Refinement:
     """Refine a grid orbit into a periodic orbit of the continuous system (local, SLSQP).
 
@@ -180,32 +139,9 @@ def refine_orbit(system: GriddedSystem, orbit=None, *, ftol: float = 1e-15, maxi
     minimize = _minimize()
     _check_gridded(system)
     x0, u0, grid_cost = _cycle_from(system, orbit)
-    p, d = x0.shape
-    du = u0.shape[1]
-    m = system.model
-    f, cost = m["f"], m["cost"]
-
-    def split(z):
-        return z[:p * d].reshape(p, d), z[p * d:].reshape(p, du)
-
-    def objective(z):
-        x, u = split(z)
-        return float(np.mean(cost(x, u)))
-
-    def dynamics(z):
-        x, u = split(z)
-        return (np.roll(x, -1, axis=0) - f(x, u)).ravel()
-
-    bounds, lo, hi = _box_bounds(m, p)
-    z0 = np.concatenate([x0.ravel(), np.clip(u0, m["input_lo"], m["input_hi"]).ravel()])
+    p = len(x0)
     with _one_blas_thread():
-        res = minimize(objective, z0, method="SLSQP", bounds=bounds,
-                       constraints=[{"type": "eq", "fun": dynamics}], options=dict(ftol=ftol, maxiter=maxiter))
-    x, u = split(res.x)
-    viol = max(float(np.max(np.abs(dynamics(res.x)))) if p * d else 0.0, _box_violation(res.x, lo, hi))
-    if m.get("admissible") is not None and not np.all(m["admissible"](x, u)):
-        viol = max(viol, np.inf)
-    mean = objective(res.x)
+        x, u, mean, res, viol = _solve_cycle(minimize, system.model, x0, u0, ftol, maxiter)
     q = next(q for q in range(1, p + 1) if p % q == 0 and np.allclose(np.roll(x, -q, axis=0), x, rtol=0, atol=1e-6))
     return Refinement(states=x, inputs=u, l_star=mean, grid_mean_cost=grid_cost, gap=grid_cost - mean,
                       period=p, success=bool(res.success), message=str(res.message), max_violation=viol,
@@ -283,28 +219,25 @@ class RefinedClosedLoop:
 
         Raises
         ------
+        TypeError
+            If ``T`` is not an int.
         ValueError
             If ``T`` is negative or beyond the simulated ``steps``.
         """
-        if isinstance(T, bool) or not isinstance(T, (int, np.integer)) or not 0 <= T <= self.steps:
-            raise ValueError(f"T={T!r}: expected an int in [0, steps={self.steps}] (a refined closed loop "
-                             "is a finite simulation; pass a larger steps= to refine_closed_loop)")
-        return float(np.sum(self.costs[:int(T)]))
+        T = check_count(T, "T")
+        if T > self.steps:
+            raise ValueError(f"T={T}: expected at most steps={self.steps} (a refined closed loop is a finite "
+                             "simulation; pass a larger steps= to refine_closed_loop)")
+        return _performance.accumulated_cost(_FLOAT, self.costs, 0, 0, T)
 
     def transient_cost(self, T: int) -> float:
         """``J_T(x0, mu) - T l*`` (Example 'Harmonic oscillator', point (iii))."""
-        if self.l_star is None:
-            raise ValueError("l* is unknown for this closed loop; pass l_star= to refine_closed_loop")
-        return self.accumulated_cost(T) - T * self.l_star
+        return self.accumulated_cost(T) - T * self._known_l_star()
 
     def transient_performance(self, T0: int = 25, p: int | None = None) -> float:
         """``J^tr = (1/p) sum_{T=T0}^{T0+p-1} (J_T - T l*)`` (needs ``steps >= T0 + p - 1``)."""
-        if p is None:
-            if self.optimal_period is None:
-                raise ValueError("p is unknown: pass p= or give refine_closed_loop a Refinement or Orbit as l_star")
-            p = self.optimal_period
-        p = check_horizon(p, "p")
-        return sum(self.transient_cost(T) for T in range(T0, T0 + p)) / p
+        return _performance.transient_performance(_FLOAT, self.accumulated_cost, self._known_l_star(), T0,
+                                                  self._period(p))
 
     def final_average_cost(self, p: int | None = None) -> float:
         """Mean stage cost of the last ``p`` steps (default ``p*``): an estimate of ``J_inf^av``.
@@ -313,145 +246,27 @@ class RefinedClosedLoop:
         closed loop need not become periodic in finitely many steps. Compare
         successive windows (``costs``) to see whether it has settled.
         """
+        p = self._period(p)
+        if p > self.steps:
+            raise ValueError(f"p={p}: expected at most steps={self.steps}")
+        return _performance.average_cost(_FLOAT, self.costs[-p:])
+
+    def _known_l_star(self) -> float:
+        if self.l_star is None:
+            raise ValueError("l* is unknown for this closed loop; pass l_star= to refine_closed_loop")
+        return self.l_star
+
+    def _period(self, p) -> int:
         if p is None:
             if self.optimal_period is None:
                 raise ValueError("p is unknown: pass p= or give refine_closed_loop a Refinement or Orbit as l_star")
             p = self.optimal_period
-        p = check_horizon(p, "p")
-        if p > self.steps:
-            raise ValueError(f"p={p}: expected at most steps={self.steps}")
-        return float(np.mean(self.costs[-p:]))
+        return check_horizon(p, "p")
 
     def distance_to(self, states) -> np.ndarray:
         """Per closed-loop state, the Euclidean distance to the nearest of ``states`` (e.g. a refined orbit's)."""
         ref = np.asarray(getattr(states, "states", states), dtype=float)
         return np.sqrt(((self.states[:, None, :] - ref[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
-
-
-def _box_violation(v, lo, hi) -> float:
-    return float(max(np.max(lo - v, initial=0.0), np.max(v - hi, initial=0.0)))
-
-
-def _row_jacobian(fun, x, u):
-    """Central-difference derivatives of a row-vectorised ``fun(x, u)`` with respect to each row's ``x`` and ``u``.
-
-    ``fun`` maps ``(m, d), (m, d_u)`` to ``(m,)`` or ``(m, r)``; returns arrays of
-    shape ``(m, r, d)`` and ``(m, r, d_u)``.
-    """
-    def diff(v, other, first):
-        out = []
-        for j in range(v.shape[1]):
-            h = FD_STEP * np.maximum(1.0, np.abs(v[:, j]))
-            hi, lo = v.copy(), v.copy()
-            hi[:, j] += h
-            lo[:, j] -= h
-            fh = fun(hi, other) if first else fun(other, hi)
-            fl = fun(lo, other) if first else fun(other, lo)
-            d = (np.asarray(fh, float).reshape(len(v), -1) - np.asarray(fl, float).reshape(len(v), -1))
-            out.append(d / (2 * h)[:, None])
-        return np.stack(out, axis=2)
-
-    return diff(x, u, True), diff(u, x, False)
-
-
-class _ContinuousOCP:
-    """The horizon-``N`` problem of eq. (costfct) from a continuous state, multiple shooting.
-
-    Unknowns ``z = (x_1..x_N, u_0..u_{N-1})``; equality constraints
-    ``x_{k+1} = f(x_k, u_k)`` (``x_0`` fixed); bounds: the state and input boxes.
-    """
-
-    def __init__(self, system: GriddedSystem, horizon: int, weights: np.ndarray):
-        m = system.model
-        self.f, self.cost, self.admissible = m["f"], m["cost"], m.get("admissible")
-        self.N, self.w = horizon, weights
-        self.d = system.grid.dim
-        self.du = len(m["input_lo"])
-        self.linear = (np.asarray(m["A"], float), np.asarray(m["B"], float)) if "A" in m else None
-        self.bounds, self.lo, self.hi = _box_bounds(m, horizon)
-        self._J = None
-
-    def split(self, z):
-        N, d = self.N, self.d
-        return z[:N * d].reshape(N, d), z[N * d:].reshape(N, self.du)
-
-    def rows(self, x0, z):
-        xs, us = self.split(z)
-        return np.vstack([x0[None, :], xs[:-1]]), us, xs
-
-    def objective(self, x0, z):
-        xk, uk, _ = self.rows(x0, z)
-        return float(np.dot(self.w, np.asarray(self.cost(xk, uk), float).reshape(self.N)))
-
-    def gradient(self, x0, z):
-        xk, uk, _ = self.rows(x0, z)
-        gx, gu = _row_jacobian(self.cost, xk, uk)
-        gx = gx[:, 0, :] * self.w[:, None]
-        gu = gu[:, 0, :] * self.w[:, None]
-        # row k holds x_k: x_0 is fixed (row 0 dropped), the unknown x_N enters no stage cost
-        return np.concatenate([np.vstack([gx[1:], np.zeros((1, self.d))]).ravel(), gu.ravel()])
-
-    def residual(self, x0, z):
-        xk, uk, xs = self.rows(x0, z)
-        return (xs - np.asarray(self.f(xk, uk), float).reshape(self.N, self.d)).ravel()
-
-    def jacobian(self, x0, z):
-        N, d, du = self.N, self.d, self.du
-        xk, uk, _ = self.rows(x0, z)
-        if self.linear is not None:
-            fx, fu = np.broadcast_to(self.linear[0], (N, d, d)), np.broadcast_to(self.linear[1], (N, d, du))
-        else:
-            fx, fu = _row_jacobian(self.f, xk, uk)
-        J = np.zeros((N * d, N * (d + du)))
-        for k in range(N):
-            J[k * d:(k + 1) * d, k * d:(k + 1) * d] = np.eye(d)
-            if k:
-                J[k * d:(k + 1) * d, (k - 1) * d:k * d] = -fx[k]
-            J[k * d:(k + 1) * d, N * d + k * du:N * d + (k + 1) * du] = -fu[k]
-        return J
-
-    def violation(self, x0, z) -> float:
-        """Largest violation of the dynamics and the boxes; infinite if ``admissible`` rejects a pair."""
-        xk, uk, _ = self.rows(x0, z)
-        if self.admissible is not None and not np.all(self.admissible(xk, uk)):
-            return np.inf
-        return max(float(np.max(np.abs(self.residual(x0, z)))), _box_violation(z, self.lo, self.hi))
-
-    def local_solution(self, minimize, x0, name, z0, ftol, maxiter):
-        """``(name, result, violation, value)``; ``value`` is infinite above :data:`VIOLATION_LIMIT`."""
-        res = self.solve(minimize, x0, z0, ftol, maxiter)
-        viol = self.violation(x0, res.x)
-        return name, res, viol, (float(res.fun) if viol <= VIOLATION_LIMIT else np.inf)
-
-    def solve(self, minimize, x0, z0, ftol, maxiter):
-        z0 = np.clip(z0, self.lo, self.hi)
-        if self.linear is not None:  # constant Jacobian: built once per problem
-            if self._J is None:
-                self._J = self.jacobian(x0, z0)
-            J = self._J
-            jac = lambda z: J  # noqa: E731
-        else:
-            jac = lambda z: self.jacobian(x0, z)  # noqa: E731
-        return minimize(lambda z: self.objective(x0, z), z0, jac=lambda z: self.gradient(x0, z), method="SLSQP",
-                        bounds=self.bounds, constraints=[dict(type="eq", fun=lambda z: self.residual(x0, z), jac=jac)],
-                        options=dict(ftol=ftol, maxiter=maxiter))
-
-
-def _plan_vector(system: GriddedSystem, states, inputs=None) -> np.ndarray:
-    """``z = (x_1..x_N, u_0..u_{N-1})`` of a grid state path (labels), inputs from the rule."""
-    x = system.points[[system.index(s) for s in states[1:]]]
-    return np.concatenate([x.ravel(), system.path_inputs(states, inputs).ravel()])
-
-
-def _grid_plan(system: GriddedSystem, solution: Solution, i: int, n: int, N: int) -> np.ndarray:
-    """The grid's optimal open loop of horizon ``n`` from state ``i``, cut or continued to ``N`` steps, as ``z``."""
-    states, inputs = solution.open_loop(system.states[i], n)
-    states, inputs = list(states), list(inputs)
-    while len(inputs) < N:  # continue with the optimal open loop of the remaining length from the end state
-        more_s, more_u = solution.open_loop(states[-1], min(N - len(inputs), solution.horizon))
-        states += list(more_s[1:])
-        inputs += list(more_u)
-    return _plan_vector(system, states[:N + 1], inputs[:N])
 
 
 @dataclass(frozen=True)
@@ -478,11 +293,6 @@ class RefinedOpenLoop:
     success: bool
     message: str
     max_violation: float
-
-
-def _weights(discount, N: int) -> np.ndarray:
-    d = as_discount(discount)
-    return np.array([float(d.weight(N, k, Arithmetic(False))) for k in range(N)])
 
 
 def refine_open_loop(system: GriddedSystem, x0, plan, *, discount="linear", inputs=None, ftol: float = 1e-13,
@@ -524,7 +334,7 @@ def refine_open_loop(system: GriddedSystem, x0, plan, *, discount="linear", inpu
     if x.shape != (system.grid.dim,) or not np.all(np.isfinite(x)):
         raise ValueError(f"x0={x0!r}: expected {system.grid.dim} finite coordinates")
     N = len(plan) - 1
-    ocp = _ContinuousOCP(system, N, _weights(discount, N))
+    ocp = _ContinuousOCP(system.model, N, _weights(as_discount(discount), N))
     z0 = np.clip(_plan_vector(system, plan, inputs), ocp.lo, ocp.hi)
     with _one_blas_thread():
         _, res, viol, _ = ocp.local_solution(minimize, x, "plan", z0, ftol, maxiter)
@@ -539,35 +349,8 @@ def _reference(system, x0, l_star):
         l_star = refine_orbit(system, optimal_orbit(system, reachable_from=system.locate(x0)))
     if isinstance(l_star, Refinement):  # its own period may be two laps: use the minimal one
         return float(l_star.l_star), int(l_star.minimal_period)
-    l_star, p_star = _closed_loop_reference(system, None, l_star)  # an Orbit or a number, checked there
+    l_star, p_star = resolve_l_star(system.arithmetic, l_star)  # an Orbit or a number, checked there
     return float(l_star), p_star
-
-
-def _seeds(system, solution, ocp, i, horizons, prev, apply) -> list:
-    """``(name, z0)``: the grid's plans of ``horizons`` (the first is ``N``) from state index ``i``, duplicates
-    dropped, then, if ``prev`` is given, the previous solution shifted by ``apply`` steps (last entries repeated)."""
-    seeds = []
-    for n in horizons:
-        z0 = _grid_plan(system, solution, i, n, ocp.N)
-        if not any(np.array_equal(z0, z) for _, z in seeds):
-            seeds.append((f"grid horizon {n}", z0))
-    if prev is not None:
-        xs, us = (np.vstack([v[apply:], np.repeat(v[-1:], apply, axis=0)]) for v in ocp.split(prev))
-        seeds.append(("shifted previous solution", np.concatenate([xs.ravel(), us.ravel()])))
-    return seeds
-
-
-def _lowest(results):
-    """The result of least value; a later seed must beat an earlier one by more than :data:`SEED_TIE`."""
-    best = results[0]
-    for r in results[1:]:
-        if r[3] < best[3] - SEED_TIE:
-            best = r
-    return best
-
-
-#: A chosen open-loop solution may violate the constraints by at most this much.
-VIOLATION_LIMIT = 1e-6
 
 
 def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, discount="linear", apply: int = 1,
@@ -666,9 +449,9 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
     apply = check_horizon(apply, "apply")
     if apply > N:
         raise ValueError(f"apply={apply}: expected at most horizon={N}")
-    for name, v in (("spread", spread), ("spread_steps", 0 if spread_steps is None else spread_steps)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
-            raise ValueError(f"{name}={v!r}: expected an int >= 0")
+    spread = check_count(spread, "spread")
+    if spread_steps is not None:
+        spread_steps = check_count(spread_steps, "spread_steps")
     d = as_discount(discount)
     extra = sorted({check_horizon(n, "horizons item") for n in horizons})
     # without a given solution, solve far enough for every seed; a given one must reach N
@@ -677,14 +460,14 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
     if x.shape != (system.grid.dim,) or not np.all(np.isfinite(x)):
         raise ValueError(f"x0={x0!r}: expected {system.grid.dim} finite coordinates")
     l_star, p_star = _reference(system, x, l_star)
-    ocp = _ContinuousOCP(system, N, _weights(d, N))
+    ocp = _ContinuousOCP(system.model, N, _weights(d, N))
     m = system.model
     spread_horizons = [n for n in sorted(set(range(max(1, N - spread), N + spread + 1)) | set(extra))
                        if n != N and n <= solution.horizon]
     states, inputs = [x.copy()], []
     solves = iterations = 0
     failures, reseeded = [], []
-    worst = _box_violation(x, m["state_lo"], m["state_hi"])
+    worst = _box_violation(x, m.state_lo, m.state_hi)
     prev = None
     with _one_blas_thread():
         while len(inputs) < steps:
@@ -706,14 +489,14 @@ def refine_closed_loop(system: GriddedSystem, x0, *, horizon: int, steps: int, d
             worst = max(worst, viol)
             prev = res.x
             for u in ocp.split(res.x)[1][:min(apply, steps - t)]:
-                u = np.clip(u, m["input_lo"], m["input_hi"])
+                u = np.clip(u, m.input_lo, m.input_hi)
                 inputs.append(u)
-                x = np.asarray(m["f"](x[None, :], u[None, :]), float).reshape(-1)
-                worst = max(worst, _box_violation(x, m["state_lo"], m["state_hi"]))
+                x = np.asarray(m.f(x[None, :], u[None, :]), float).reshape(-1)
+                worst = max(worst, _box_violation(x, m.state_lo, m.state_hi))
                 states.append(x.copy())
     X = np.array(states)
-    U = np.array(inputs).reshape(len(inputs), len(m["input_lo"]))
-    costs = np.asarray(m["cost"](X[:-1], U), float).reshape(len(U))
+    U = np.array(inputs).reshape(len(inputs), m.input_dim)
+    costs = np.asarray(m.cost(X[:-1], U), float).reshape(len(U))
     return RefinedClosedLoop(horizon=N, discount=d.name, apply=apply, states=X, inputs=U, costs=costs,
                              l_star=l_star, optimal_period=p_star, solves=solves, iterations=iterations,
                              failures=tuple(failures), reseeded=tuple(reseeded), max_violation=worst)
