@@ -63,7 +63,7 @@ __version__ = "0.1.0"
 
 #: Submodules loaded on first attribute access (``finite_empc.theory`` etc.).
 _LAZY = ("arithmetic", "cli", "continuous", "discount", "dissipativity", "dp", "errors", "grid", "io", "models", "mpc",
-         "orbits", "paper", "plot", "refine", "strategies", "system", "theory")
+         "orbits", "paper", "plot", "strategies", "system", "theory")
 
 
 def __getattr__(name):

@@ -181,17 +181,17 @@ def _orbit(args) -> int:
 
 
 def _closed_loop(args) -> int:
-    from .mpc import closed_loop
+    from .mpc import PAPER_SCHEMES, closed_loop
     from .orbits import optimal_orbit
 
     system = _load(args)
     x0 = _state(system, args.x0)
     scheme = args.scheme
-    discount = {"linear": "linear", "undiscounted": "undiscounted", "pstep": "undiscounted"}[scheme]
-    apply = args.apply
-    if scheme == "pstep" and apply is None:
+    discount, apply = next((d, a) for name, d, a in PAPER_SCHEMES if name == scheme)
+    if args.apply is not None:
+        apply = args.apply
+    elif apply == "p*":
         apply = optimal_orbit(system).period
-    apply = 1 if apply is None else apply
     if apply < 1 or apply > args.horizon:
         raise CLIError(f"--apply {apply}: expected 1 <= P <= horizon ({args.horizon})")
     loop = closed_loop(system, x0, horizon=args.horizon, discount=discount, steps=args.steps, apply=apply)
@@ -217,6 +217,8 @@ def _paper(args) -> int:
 
 # ------------------------------------------------------------------ main
 def _parser() -> argparse.ArgumentParser:
+    from .mpc import PAPER_SCHEMES
+
     parser = argparse.ArgumentParser(prog="finite-empc", description="Exact economic MPC on finite systems "
                                      "(Schwenkel et al., linearly discounted economic MPC).")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -255,7 +257,8 @@ def _parser() -> argparse.ArgumentParser:
     with_file(p)
     p.add_argument("--x0", required=True)
     p.add_argument("--horizon", type=int, required=True)
-    p.add_argument("--scheme", choices=["linear", "undiscounted", "pstep"], default="linear")
+    p.add_argument("--scheme", choices=[name for name, *_ in PAPER_SCHEMES], default="linear",
+                   help="linear (LDE-MPC, default), undiscounted, or pstep (undiscounted, apply p*)")
     p.add_argument("--apply", type=int, default=None, help="inputs applied per solve (pstep default: p*)")
     p.add_argument("--steps", type=int, default=30)
     p.set_defaults(run=_closed_loop)

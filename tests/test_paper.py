@@ -7,6 +7,7 @@ import pytest
 
 from finite_empc import paper
 from finite_empc.cli import main
+from finite_empc.paper.motivating import fig_motiv_exmp
 
 EXPECTED = ["REPORT.md", "fig_motiv_exmp.csv", "optimal_period_length.csv", "ss.csv", "aap_tp.csv", "conv_speed.csv",
             "tp_aap_refined.csv", "ss_refined.csv", "conv_speed_refined.csv"]
@@ -72,7 +73,7 @@ def test_without_matplotlib_data_only(tmp_path, monkeypatch):
         raise ImportError("plotting needs matplotlib: pip install 'finite_empc[plot]'")
 
     monkeypatch.setattr(plot, "require_matplotlib", missing)
-    monkeypatch.setattr(paper, "FIGURES", [paper._fig_motiv_exmp])
+    monkeypatch.setattr(paper.run, "FIGURES", [fig_motiv_exmp])
     report = paper.reproduce(tmp_path, quality="quick", log=None)
     assert "data only" in report.read_text()
     assert not list(tmp_path.glob("*.png"))

@@ -1,0 +1,168 @@
+"""The run harness of :func:`reproduce`: settings, output folder, progress, CSV and PNG files, parallel map.
+
+:func:`reproduce` runs the steps of :data:`FIGURES` in order on one
+:class:`Run`; each step writes its files through the run and returns what
+it found, and :func:`finite_empc.paper.report.write_report` turns the
+findings into ``REPORT.md``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import multiprocessing
+import os
+import sys
+import time
+from fractions import Fraction
+from pathlib import Path
+
+from .._args import check_choice
+from .data import PAPER_HORIZONS, PAPER_P_STAR
+from .growth import fig_conv_speed
+from .motivating import fig_motiv_exmp
+from .oscillator import fig_optimal_period_length, grid_convergence, oscillator_study
+from .report import write_report
+
+__all__ = ["QUALITY", "FIGURES", "PROGRESS_EVERY", "Run", "reproduce"]
+
+#: Grid settings per quality. ``aligned``: add the refined continuous orbit's
+#: coordinates to the grid axes (``harmonic_oscillator(orbit_points=True)``),
+#: so that the optimal orbit is a grid cycle and ``l*_grid = l*`` up to the
+#: refinement's accuracy. ``refine``: horizons per scheme of the refined
+#: continuous closed loops (:func:`finite_empc.continuous.refine.refine_closed_loop`;
+#: p*-step MPC needs ``N >= p*``).
+QUALITY = {
+    "quick": dict(spacing=0.048, aligned=False, period_spacing=0.048, max_period=24, growth=(1e-8, 1.15),
+                  convergence=(), growth_max_N=1000,
+                  refine=dict(linear=(15, 18, 24), pstep=(13,), undiscounted=(9, 27))),
+    "default": dict(spacing=0.01, aligned=True, period_spacing=0.03, max_period=100, growth=(1e-9, 1.06),
+                    convergence=(0.048, 0.02, 0.01), growth_max_N=10000,
+                    refine=dict(linear=PAPER_HORIZONS, pstep=range(PAPER_P_STAR, PAPER_HORIZONS.stop),
+                                undiscounted=PAPER_HORIZONS)),
+    "fine": dict(spacing=0.0052, aligned=True, period_spacing=0.03, max_period=100, growth=(1e-10, 1.03),
+                 convergence=(0.048, 0.02, 0.01, 0.0052), growth_max_N=10000,
+                 refine=dict(linear=PAPER_HORIZONS, pstep=range(PAPER_P_STAR, PAPER_HORIZONS.stop),
+                               undiscounted=PAPER_HORIZONS)),
+}
+
+#: The steps of :func:`reproduce`, in the report's order.
+FIGURES = [fig_motiv_exmp, fig_optimal_period_length, oscillator_study, fig_conv_speed, grid_convergence]
+
+#: Seconds between two progress lines of one loop (the last line is always written).
+PROGRESS_EVERY = 10.0
+
+
+class Run:
+    """Output folder, settings (``QUALITY[quality]``), progress log and the files written."""
+
+    def __init__(self, out, quality, log):
+        self.out = Path(out)
+        self.quality = quality
+        self.settings = QUALITY[quality]
+        self.log = log
+        self.files: list[str] = []
+        self.t0 = time.perf_counter()
+        self._last_progress = -float("inf")
+        try:
+            from ..plot import require_matplotlib
+
+            self.plt = require_matplotlib()
+        except ImportError:
+            self.plt = None
+
+    def say(self, msg):
+        if self.log is not None:
+            self.log.write(f"[{time.perf_counter() - self.t0:6.1f} s] {msg}\n")
+            self.log.flush()
+
+    def progress(self, what: str, k: int, n: int, since: float, unit: str = "tasks"):
+        """``what: k/n unit, rate unit/s`` (since ``since``), at most every :data:`PROGRESS_EVERY` s and at ``k = n``."""
+        now = time.perf_counter()
+        if k < n and now - self._last_progress < PROGRESS_EVERY:
+            return
+        self._last_progress = now
+        self.say(f"{what}: {k}/{n} {unit}, {k / max(now - since, 1e-9):.3g} {unit}/s")
+
+    def write_csv(self, name, header, rows):
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(header)
+        for r in rows:
+            w.writerow([_csv_value(v) for v in r])
+        (self.out / name).write_text(buf.getvalue())
+        self.files.append(name)
+
+    def save(self, ax, name):
+        if self.plt is None:
+            return
+        ax.figure.savefig(self.out / name, dpi=120)
+        self.plt.close(ax.figure)
+        self.files.append(name)
+
+    @staticmethod
+    def workers(n_tasks: int) -> int:
+        """Worker processes for ``n_tasks`` tasks: one per core, and only where ``fork`` shares the parent's data."""
+        if "fork" not in multiprocessing.get_all_start_methods():
+            return 1
+        return max(1, min(n_tasks, os.cpu_count() or 1))
+
+    def map(self, fn, tasks, jobs: int, what: str, unit: str = "tasks") -> list:
+        """``[fn(t) for t in tasks]`` on ``jobs`` forked processes, with progress lines (``what: k/n unit``)."""
+        tasks = list(tasks)
+        n = len(tasks)
+        since = time.perf_counter()
+        if jobs <= 1:
+            out = []
+            for k, task in enumerate(tasks, 1):
+                out.append(fn(task))
+                self.progress(what, k, n, since, unit)
+            return out
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        out = [None] * n
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as ex:
+            futures = {ex.submit(fn, task): k for k, task in enumerate(tasks)}
+            for done, future in enumerate(as_completed(futures), 1):
+                out[futures[future]] = future.result()
+                self.progress(what, done, n, since, unit)
+        return out
+
+
+def _csv_value(v):
+    if isinstance(v, Fraction):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    return v
+
+
+def reproduce(out, quality: str = "default", log=sys.stderr) -> Path:
+    """Reproduce the paper's figures into the folder ``out``.
+
+    Writes one CSV per figure, a PNG per figure when matplotlib is installed
+    (the ``plot`` extra; without it data only, and the report says so) and
+    ``REPORT.md`` with our numbers next to the paper's.
+
+    Parameters
+    ----------
+    out : path
+        Output folder (created).
+    quality : {"quick", "default", "fine"}
+        Grid resolution of the gridded examples (:data:`QUALITY`).
+    log : file or None
+        Progress messages (stderr by default).
+
+    Returns
+    -------
+    Path
+        The path of ``REPORT.md``.
+    """
+    check_choice(quality, "quality", tuple(QUALITY))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    run = Run(out, quality, log)
+    findings = [step(run) for step in FIGURES]
+    report = write_report(run, findings)
+    run.say(f"wrote {report}")
+    return report
