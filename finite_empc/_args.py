@@ -11,7 +11,7 @@ import math
 import numbers
 
 __all__ = ["check_int", "check_horizon", "check_count", "check_choice", "check_positive", "check_horizons",
-           "resolve_l_star", "TIES"]
+           "resolve_l_star", "storage_values", "TIES"]
 
 #: The values of every "first optimal choice or all of them" switch (``ties=``).
 TIES = ("first", "all")
@@ -92,3 +92,23 @@ def resolve_l_star(arithmetic, l_star, orbit=None):
         period = getattr(source, "period", None)
         source = source.l_star
     return arithmetic.output(arithmetic.number(source, f"l_star={source!r}")), (None if period is None else int(period))
+
+
+def storage_values(system, storage):
+    """``lambda`` per state index (an array of the system's dtype) from a dict ``{state: lambda}`` or an object
+    with such a ``.storage`` (a ``StorageCertificate``, a planted example).
+
+    Raises ``TypeError`` for anything else and ``ValueError`` naming a state without a value.
+    """
+    if storage is not None and not isinstance(storage, dict) and hasattr(storage, "storage"):
+        storage = storage.storage
+    if not isinstance(storage, dict):
+        raise TypeError(f"storage: expected a dict {{state: lambda(state)}} or an object with .storage, "
+                        f"got {type(storage).__name__}")
+    arith = system.arithmetic
+    vals = []
+    for x in system.states:
+        if x not in storage:
+            raise ValueError(f"storage has no value for state {x!r}")
+        vals.append(arith.number(storage[x], f"storage value lambda({x!r})"))
+    return arith.array(vals)

@@ -200,10 +200,13 @@ class Arithmetic:
 
     def is_lt(self, a, b, scale=0.0) -> np.ndarray:
         """Elementwise ``a < b`` beyond the tie tolerance: ``a < b - (atol + rtol (|b| + scale))`` (exact: ``a < b``)."""
+        a = np.asarray(a, dtype=self.dtype)
+        b = np.asarray(b, dtype=self.dtype)
         if self.exact:
             return np.asarray(a < b, dtype=bool)
-        with np.errstate(invalid="ignore"):
-            return a < b - (self.atol + self.rtol * (np.abs(b) + scale))
+        with np.errstate(invalid="ignore"):  # an infinite b keeps its value: inf - inf would be NaN
+            return np.asarray(a < np.where(np.isfinite(b), b - (self.atol + self.rtol * (np.abs(b) + scale)), b),
+                              dtype=bool)
 
     def divide(self, num, den):
         """``num / den`` for an integer ``den`` (scalar or array): an exact ``Fraction`` in exact mode.
@@ -212,10 +215,10 @@ class Arithmetic:
         """
         if self.exact:
             if isinstance(num, np.ndarray):
-                out = np.empty(num.shape, dtype=object)
-                out[...] = [Fraction(v) / int(k) if not isinstance(v, float) else v
-                            for v, k in zip(num.ravel(), np.broadcast_to(den, num.shape).ravel())]
-                return out
+                out = np.empty(num.size, dtype=object)
+                out[:] = [Fraction(v) / int(k) if not isinstance(v, float) else v
+                          for v, k in zip(num.ravel(), np.broadcast_to(den, num.shape).ravel())]
+                return out.reshape(num.shape)
             return num if isinstance(num, float) else Fraction(num) / int(den)
         return num / den
 

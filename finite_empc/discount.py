@@ -162,7 +162,6 @@ _FORMS = "'linear', 'undiscounted', 'exponential:B' (e.g. 'exponential:9/10'), a
 
 
 def _parse_number(text: str, what: str):
-    from fractions import Fraction
 
     try:
         return int(text) if text.strip().lstrip("+-").isdigit() else Fraction(text.strip())

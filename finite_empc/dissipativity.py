@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._args import storage_values
 from ._csr import rotated, row_pointer, segments, steps_to
 from .errors import CertificateError
 from .orbits import CERT_ATOL, CERT_RTOL, HOWARD_RTOL, Orbit, optimal_orbit
@@ -303,21 +304,6 @@ def storage_function(system: FiniteSystem, orbit: Orbit | None = None, *, reacha
                               iterations=iterations)
 
 
-def _storage(system, storage) -> np.ndarray:
-    if storage is not None and not isinstance(storage, dict) and hasattr(storage, "storage"):
-        storage = storage.storage
-    if not isinstance(storage, dict):
-        raise TypeError(f"storage: expected a dict {{state: lambda(state)}} or an object with .storage, "
-                        f"got {type(storage).__name__}")
-    arith = system.arithmetic
-    vals = []
-    for x in system.states:
-        if x not in storage:
-            raise ValueError(f"storage has no value for state {x!r}")
-        vals.append(arith.number(storage[x], f"storage value lambda({x!r})"))
-    return arith.array(vals)
-
-
 def rotated_cost(system: FiniteSystem, l_star, storage) -> np.ndarray:
     """``l~(x, u) = l(x, u) - l* + lambda(x) - lambda(f(x, u))`` per CSR position (eq. (rot_cost)).
 
@@ -349,7 +335,7 @@ def rotated_cost(system: FiniteSystem, l_star, storage) -> np.ndarray:
     """
     arith = system.arithmetic
     l_star = arith.number(l_star, f"l_star={l_star!r}")
-    lam = _storage(system, storage)
+    lam = storage_values(system, storage)
     return rotated(system.costs, system.tails, system.heads, l_star, lam)
 
 

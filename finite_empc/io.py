@@ -76,7 +76,9 @@ def parse_cost(value, exact: bool = False):
 
 def _rows_csv(text: str):
     rows = []
-    for lineno, row in enumerate(csv.reader(text.splitlines()), start=1):
+    reader = csv.reader(text.splitlines(keepends=True))
+    for row in reader:
+        lineno = reader.line_num  # the physical line where the record ends (quoted fields may span lines)
         if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
             continue
         if [c.strip().lower() for c in row] == _HEADER:
@@ -139,6 +141,12 @@ def load_system(path, *, exact: bool | None = None) -> FiniteSystem:
         except ValueError as err:
             raise SystemFileError(f"{where}: {err}") from None
         x, u, y = parse_label(x), parse_label(u), parse_label(y)
+        for what, label in (("state", x), ("input", u)):
+            try:
+                hash(label)
+            except TypeError:
+                raise SystemFileError(f"{where}: the {what} label {label!r} is unhashable (a JSON object?); "
+                                      "labels must be numbers, strings or lists of them") from None
         if (x, u) in seen:
             raise SystemFileError(f"{where}: repeats the (state, input) pair {(x, u)!r} of {seen[(x, u)]}")
         seen[(x, u)] = where
