@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Callable
 
-from ._args import check_horizon  # noqa: F401  (transition: import it from finite_empc._args)
 from .arithmetic import Arithmetic, check_number
 
 __all__ = ["Discount", "linear", "undiscounted", "exponential", "weights", "as_discount"]

@@ -100,9 +100,9 @@ def test_weights_refuses_non_callables_and_family_factories(bad):
         weights(bad)
 
 
-def test_check_horizon_reexport():
-    # discount.check_horizon is kept for old imports; it is the _args validator itself
-    assert discount_module.check_horizon is _args.check_horizon
+def test_validators_have_one_home():
+    # the horizon validator lives in finite_empc._args only (no copy in discount)
+    assert not hasattr(discount_module, "check_horizon") and callable(_args.check_horizon)
 
 
 # ------------------------------------------------------------------ as_discount
