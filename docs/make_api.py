@@ -10,8 +10,8 @@ import importlib
 import inspect
 from pathlib import Path
 
-MODULES = ["system", "arithmetic", "discount", "dp", "orbits", "dissipativity", "closed_loop", "theory",
-           "strategies", "grid", "refine", "models", "io", "plot", "paper", "cli"]
+MODULES = ["system", "arithmetic", "discount", "errors", "dp", "orbits", "dissipativity", "mpc", "theory",
+           "strategies", "grid", "continuous", "continuous.refine", "models", "io", "plot", "paper", "cli"]
 
 
 def _doc(obj) -> str:

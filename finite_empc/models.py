@@ -10,6 +10,11 @@
 * :func:`economic_growth`: Example 'Economic growth' (``x+ = u``,
   ``l = -log(5 x^0.34 - u)``, ``X = [0.1, 10]``) on a graded grid around the
   optimal steady state :data:`GROWTH_STEADY_STATE`.
+* :func:`oscillator_model`, :func:`growth_model`: the same two problems as
+  continuous models (:class:`~finite_empc.continuous.ContinuousModel`),
+  written once; the grids above are built from these objects (their boxes,
+  costs and admissibility), so the grid, the local solver and the global
+  solver answer the same problem.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from .continuous.examples import growth_model, oscillator_matrices, oscillator_model
 from .system import FiniteSystem
 
 __all__ = [
@@ -26,6 +32,8 @@ __all__ = [
     "harmonic_oscillator",
     "oscillator_initial_states",
     "oscillator_matrices",
+    "oscillator_model",
+    "growth_model",
     "OSCILLATOR_REFINED_ORBIT",
     "economic_growth",
     "GROWTH_STEADY_STATE",
@@ -55,26 +63,8 @@ def motivating_example(eps=Fraction(1, 2)) -> FiniteSystem:
 
 
 # ---------------------------------------------------------------- gridded examples
-def oscillator_matrices(w0: float = 2 * math.pi / 6, h: float = 1.0):
-    """``(A, B)`` of the exactly discretised oscillator ``xdot = [[0, -w0], [w0, 0]] x + u``.
-
-    ``A = [[c, -s], [s, c]]`` and ``B = (1/w0) [[s, c - 1], [1 - c, s]]`` with
-    ``c = cos(h w0)``, ``s = sin(h w0)`` (Example 'Harmonic oscillator').
-
-    Examples
-    --------
-    >>> A, B = oscillator_matrices()
-    >>> np.round(A, 4).tolist()
-    [[0.5, -0.866], [0.866, 0.5]]
-    """
-    c, s = math.cos(h * w0), math.sin(h * w0)
-    A = np.array([[c, -s], [s, c]])
-    B = np.array([[s, c - 1.0], [1.0 - c, s]]) / w0
-    return A, B
-
-
 def oscillator_initial_states(w0: float = 2 * math.pi / 6, u_max: float = 0.1) -> dict:
-    """The paper's initial states of Example 'Harmonic oscillator'.
+    """The paper's initial states of Example 'Harmonic oscillator' (those of :func:`oscillator_model`).
 
     ``"x0^1" = (u_max/w0)(-1, -1)`` (a steady state at a corner of the box of
     steady states), ``"x0^2" = (0.1, 0)`` and ``"x0^3" = 2 x0^2 - x0^1``.
@@ -84,9 +74,7 @@ def oscillator_initial_states(w0: float = 2 * math.pi / 6, u_max: float = 0.1) -
     >>> {k: np.round(v, 4).tolist() for k, v in oscillator_initial_states().items()}
     {'x0^1': [-0.0955, -0.0955], 'x0^2': [0.1, 0.0], 'x0^3': [0.2955, 0.0955]}
     """
-    x1 = (u_max / w0) * np.array([-1.0, -1.0])
-    x2 = np.array([0.1, 0.0])
-    return {"x0^1": x1, "x0^2": x2, "x0^3": 2 * x2 - x1}
+    return {k: np.array(v, dtype=float) for k, v in oscillator_model(w0=w0, u_max=u_max).initial_states.items()}
 
 
 #: The optimal 6-periodic orbit of Example 'Harmonic oscillator' (paper's parameters), one lap of
@@ -175,7 +163,8 @@ def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h
 
     if not spacing > 0:
         raise ValueError(f"spacing={spacing!r}: expected > 0")
-    x0 = oscillator_initial_states(w0, u_max)
+    model = oscillator_model(w0=w0, h=h, x_max=x_max, u_max=u_max)
+    x0 = model.initial_states
     offsets = (0.1 + u_max / w0, u_max / w0)
     steps = tuple(D / max(1, int(round(D / spacing))) for D in offsets)
     if len(extra) != 2:
@@ -187,12 +176,18 @@ def harmonic_oscillator(spacing: float = 0.01, *, w0: float = 2 * math.pi / 6, h
                              "parameters with finite_empc.continuous.refine.refine_orbit")
         extra = tuple(np.concatenate([np.asarray(extra[j], dtype=float), OSCILLATOR_REFINED_ORBIT[:, j]])
                       for j in range(2))
-    axes = [uniform_axis(-x_max, x_max, spacing=st, align=x0["x0^1"][j], include_ends=True,
-                         extra=np.clip(np.asarray(extra[j], dtype=float), -x_max, x_max))
+    lo, hi = model.state_lo, model.state_hi
+    axes = [uniform_axis(lo[j], hi[j], spacing=st, align=x0["x0^1"][j], include_ends=True,
+                         extra=np.clip(np.asarray(extra[j], dtype=float), lo[j], hi[j]))
             for j, st in enumerate(steps)]
-    A, B = oscillator_matrices(w0, h)
-    return inner_linear_system(Grid.from_axes(*axes), A, B, input_lo=-u_max, input_hi=u_max,
-                               state_cost=lambda x: x[:, 0] ** 3, tol=tol, atol=atol, rtol=rtol, spacing=steps)
+    A, B = oscillator_matrices(w0, h)  # the model's f(x, u) = A x + B u
+    no_input = np.zeros(model.input_dim)
+
+    def state_cost(x):  # the model's l(x, u) = x_1^3 does not depend on u
+        return model.stage_cost(x, np.broadcast_to(no_input, (len(x), model.input_dim)))
+
+    return inner_linear_system(Grid.from_axes(*axes), A, B, input_lo=model.input_lo, input_hi=model.input_hi,
+                               state_cost=state_cost, tol=tol, atol=atol, rtol=rtol, spacing=steps)
 
 
 #: Optimal steady state of Example 'Economic growth': ``argmax 5 x^0.34 - x = 1.7**(1/0.66)``.
@@ -238,11 +233,10 @@ def economic_growth(first_step: float = 1e-9, ratio: float = 1.06, *, lo: float 
     """
     from .grid import Grid, graded_axis, inner_linear_system
 
-    axis = graded_axis(lo, hi, GROWTH_STEADY_STATE, first_step=first_step, ratio=ratio)
-
-    def cost(x, u):
-        return -np.log(5 * x[:, 0] ** 0.34 - u[:, 0])
-
-    return inner_linear_system(Grid.from_axes(axis), [[0.0]], [[1.0]], input_lo=lo, input_hi=hi, cost=cost,
-                               admissible=lambda x, u: 5 * x[:, 0] ** 0.34 - u[:, 0] > 0, tol=0.0,
-                               atol=atol, rtol=rtol)
+    model = growth_model(lo=lo, hi=hi)
+    axis = graded_axis(model.state_lo[0], model.state_hi[0], GROWTH_STEADY_STATE, first_step=first_step,
+                       ratio=ratio)
+    # the model's x+ = u is the linear rule with A = 0, B = 1; cost and admissibility are the model's own
+    return inner_linear_system(Grid.from_axes(axis), [[0.0]], [[1.0]], input_lo=model.input_lo,
+                               input_hi=model.input_hi, cost=model.stage_cost,
+                               admissible=lambda x, u: model.admissibility(x, u) > 0, tol=0.0, atol=atol, rtol=rtol)

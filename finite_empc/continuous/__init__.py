@@ -1,5 +1,41 @@
-"""Continuous systems: the model written once, its grids, local and certified solves.
+"""Continuous systems: the model written once, local solves with exact derivatives, grid seeds.
 
 The home of the paper's continuous examples (Example 'Harmonic oscillator',
-Example 'Economic growth'). Filled in stages; see ``docs/design.md``.
+Example 'Economic growth'):
+
+* :class:`ContinuousModel` (``model.py``): dynamics ``f(x, u, ops)``, stage
+  cost ``cost(x, u, ops)``, state and input boxes, optional admissibility,
+  named initial states; written once with arithmetic operators and ``ops``
+  functions, so the same model evaluates on numpy arrays (grids,
+  simulation) and CasADi symbols (the NLP). :func:`oscillator_model` and
+  :func:`growth_model` (``examples.py``) are the paper's two problems;
+  :mod:`finite_empc.models` builds its grids from them.
+* :func:`solve_ocp` (``local.py``): the horizon-``N`` problem (eq. (costfct),
+  every discount that :func:`finite_empc.solve` accepts) by multiple shooting
+  with IPOPT and exact derivatives (CasADi), from several seeds; returns a
+  :class:`Plan` whose ``value`` and ``states`` are the numpy simulation of the
+  returned inputs (never the solver's own iterate), with ``max_violation``.
+* :func:`optimal_periodic_orbit` (``periodic.py``): ``l^p(Pi^p)`` of
+  Definition 'Optimal periodic orbit' for one period, locally.
+* :func:`closed_loop` (``loop.py``): the MPC closed loop on the continuum
+  (``mu_N^beta``, ``mu_N^1``, p-step), each step seeded by the grid's optimal
+  open loops (:func:`grid_seeds`) and by the shifted previous plan; every
+  applied input is projected so that the next state lies in the box.
+* :mod:`finite_empc.continuous.refine`: the older SLSQP refinement
+  (``refine_orbit``, ``refine_open_loop``, ``refine_closed_loop``; needs
+  scipy), kept as a cross-check of the IPOPT solves.
+
+Every result says which solver produced it and with which tolerance; a local
+optimum is reported as local (only the growth model, which is convex, has a
+local optimum that is provably global).
 """
+
+from .examples import growth_model, oscillator_matrices, oscillator_model
+from .local import Plan, clear_cache, solve_ocp
+from .loop import ContinuousClosedLoop, GridSeeds, StepRecord, closed_loop, grid_seeds
+from .model import ContinuousModel
+from .periodic import PeriodicOrbit, optimal_periodic_orbit
+
+__all__ = ["ContinuousModel", "oscillator_model", "growth_model", "oscillator_matrices", "solve_ocp", "Plan",
+           "clear_cache", "optimal_periodic_orbit", "PeriodicOrbit", "closed_loop", "ContinuousClosedLoop",
+           "StepRecord", "grid_seeds", "GridSeeds"]

@@ -1,9 +1,12 @@
-"""Figs. 'tp', 'aap' and 'ss' from refined continuous closed loops seeded by the grid.
+"""Figs. 'tp', 'aap' and 'ss' from continuous closed loops seeded by the grid.
 
-:func:`refined_oscillator` runs :func:`finite_empc.continuous.refine.refine_closed_loop`
-from x0^1 for the horizons of ``QUALITY[...]["refine"]`` (in parallel, one
-process per core), compares the grid's best waiting and leaving plans at the
-paper's ``N = 9`` in the continuous problem, and repeats Fig. 'ss' from x0^2.
+:func:`refined_oscillator` runs :func:`finite_empc.continuous.closed_loop`
+(IPOPT with exact derivatives, every step seeded by the grid's optimal open
+loops) from x0^1 for the horizons of ``QUALITY[...]["refine"]`` (in parallel,
+one process per core), compares the grid's best waiting and leaving plans at
+the paper's ``N = 9`` in the continuous problem
+(:func:`finite_empc.continuous.solve_ocp`), and repeats Fig. 'ss' from x0^2.
+These are local optima: the report says so.
 """
 
 from __future__ import annotations
@@ -14,7 +17,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..continuous.refine import refine_closed_loop, refine_open_loop
+from ..continuous import closed_loop as continuous_closed_loop
+from ..continuous import oscillator_model, solve_ocp
 from ..mpc import PAPER_SCHEMES
 from .data import (
     PAPER_HORIZONS,
@@ -53,14 +57,22 @@ def _refine_task(task):
     w = _REFINE_WORK
     disc, apply, sol, spread_steps = w["setups"][key]
     ref = w["ref"]
-    cl = refine_closed_loop(w["s"], w["x1"], horizon=N, steps=REFINE_STEPS, discount=disc, apply=apply,
-                            solution=sol, l_star=ref, spread=REFINE_SPREAD, horizons=REFINE_HORIZONS,
-                            spread_steps=spread_steps)
+    cl = continuous_closed_loop(w["model"], w["x1"], N, disc, REFINE_STEPS, apply=apply, grid=w["s"], solution=sol,
+                                l_star=ref.l_star, spread=REFINE_SPREAD, horizons=REFINE_HORIZONS,
+                                spread_steps=spread_steps, shift=False)
     p = PAPER_P_STAR
-    jav = cl.final_average_cost(p) - ref.l_star
+    jav = cl.average_cost(p) - ref.l_star
     settle = abs(float(np.mean(cl.costs[-2 * p:-p])) - ref.l_star - jav)
-    return (cl.transient_performance(PAPER_T0, p), jav, settle, cl.solves, len(cl.reseeded), len(cl.failures),
-            cl.max_violation)
+    own = f"grid horizon {N}"  # the grid plan of the loop's own horizon; another seed winning is a reseed
+    reseeded = sum(1 for r in cl.records if r.seed != own)
+    failures = sum(1 for r in cl.records if r.status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"))
+    return (cl.transient_performance(PAPER_T0, p), jav, settle, cl.solves, reseeded, failures, cl.max_violation)
+
+
+def _distance(states, orbit_states) -> np.ndarray:
+    """Euclidean distance of each state to the nearest point of an orbit's lap."""
+    X, P = np.asarray(states, dtype=float), np.asarray(orbit_states, dtype=float)
+    return np.sqrt(((X[:, None, :] - P[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
 
 
 @dataclass(frozen=True)
@@ -95,7 +107,7 @@ class RefinedStudy:
 
 
 def refined_oscillator(run: Run, s, sols, ref, starts) -> RefinedStudy:
-    """Figs. 'tp', 'aap' and 'ss' from continuous closed loops seeded by the grid (refine_closed_loop).
+    """Figs. 'tp', 'aap' and 'ss' from continuous closed loops seeded by the grid (IPOPT, local optima).
 
     ``s``: the grid; ``sols``: its solutions by discount; ``ref``: the
     refined optimal orbit; ``starts``: the initial states. Writes
@@ -115,7 +127,8 @@ def refined_oscillator(run: Run, s, sols, ref, starts) -> RefinedStudy:
     tasks = sorted(((key, N) for key in setups for N in q[key]), key=lambda t: -t[1])  # long ones first
     jobs = run.workers(len(tasks))
     run.say(f"refined closed loops: {len(tasks)} loops (LDE, p*-step, undiscounted) on {jobs} process(es)")
-    _REFINE_WORK.update(s=s, ref=ref, x1=x1, setups=setups)
+    model = oscillator_model()
+    _REFINE_WORK.update(s=s, ref=ref, x1=x1, setups=setups, model=model)
     try:
         out = dict(zip(tasks, run.map(_refine_task, tasks, jobs, "refined closed loops", "loops")))
     finally:
@@ -150,21 +163,23 @@ def refined_oscillator(run: Run, s, sols, ref, starts) -> RefinedStudy:
     _, wait_head, leave_head = wait_or_leave(s, sols["undiscounted"], i1, WAIT_HORIZON)
     plans = {}
     for name, h in (("waits", wait_head), ("leaves", leave_head)):
-        plan = [s.states[i1]] + list(sols["undiscounted"].open_loop(s.states[h], WAIT_HORIZON - 1).states)
-        plans[name] = refine_open_loop(s, x1, plan, discount="undiscounted")
+        path = [s.states[i1]] + list(sols["undiscounted"].open_loop(s.states[h], WAIT_HORIZON - 1).states)
+        seed = (s.points[[s.index(x) for x in path]], s.path_inputs(path))
+        plans[name] = solve_ocp(model, x1, WAIT_HORIZON, "undiscounted", seeds=[seed])
     margin = plans["leaves"].value - plans["waits"].value
     leaves = bool(np.abs(plans["leaves"].states[1] - x1).max() > 1e-6)
     # Fig. 'ss' from x0^2: grid seeds, and grid plus shifted seeds (as a warm-started NLP solver would have)
     ss, ss_rows = {}, []
     if PAPER_SS_HORIZON in q["undiscounted"]:
-        for name, kw in (("grid seeds", dict(spread=REFINE_SPREAD, horizons=REFINE_HORIZONS, spread_steps=1)),
+        for name, kw in (("grid seeds", dict(spread=REFINE_SPREAD, horizons=REFINE_HORIZONS, spread_steps=1,
+                                             shift=False)),
                          ("grid + shifted seeds", dict(shift=True))):
-            cl = refine_closed_loop(s, starts["x0^2"], horizon=PAPER_SS_HORIZON, steps=60, discount="undiscounted",
-                                    solution=sols["undiscounted"], l_star=ref, **kw)
+            cl = continuous_closed_loop(model, starts["x0^2"], PAPER_SS_HORIZON, "undiscounted", 60, grid=s,
+                                        solution=sols["undiscounted"], l_star=ref.l_star, **kw)
             X = cl.states
             period = next((p for p in range(1, SS_MAX_PERIOD + 1) if np.abs(X[-1] - X[-1 - p]).max() < 1e-6), None)
-            ss[name] = (cl.final_average_cost(PAPER_P_STAR) - ref.l_star,
-                        float(cl.distance_to(ref)[-PAPER_P_STAR:].max()),
+            ss[name] = (cl.average_cost(PAPER_P_STAR) - ref.l_star,
+                        float(_distance(X, ref.states)[-PAPER_P_STAR:].max()),
                         float(np.abs(X[-PAPER_P_STAR:] - x1).max()), period)
             ss_rows += [(name, t, *xy) for t, xy in enumerate(X)]
         run.write_csv("ss_refined.csv", ["seeds", "t", "x1", "x2"], ss_rows)

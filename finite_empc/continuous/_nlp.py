@@ -1,0 +1,271 @@
+"""The local NLP machinery shared by the continuous solvers (private).
+
+One home for what :mod:`~finite_empc.continuous.local` (open loops),
+:mod:`~finite_empc.continuous.periodic` (orbits) and
+:mod:`~finite_empc.continuous.loop` (closed loops) all use:
+
+* the checks at the door (:func:`check_model`, :func:`check_solver`,
+  :func:`initial_state`);
+* the CasADi functions of a model and the IPOPT solvers of its NLPs, built
+  once per ``(model, horizon)`` and cached per model object (:func:`nlp`);
+* the horizon-``N`` open-loop solve from a list of seeds, with the numpy
+  simulation and polish of the winner (:func:`solve_local`).
+
+The NLPs are multiple-shooting problems: unknowns ``x_1..x_N`` and
+``u_0..u_{N-1}`` (or one lap ``x_0..x_{p-1}``, ``u_0..u_{p-1}`` of an orbit),
+equality constraints ``x_{k+1} = f(x_k, u_k)``, the boxes as bounds and
+``admissible >= 0`` as inequalities. ``x0`` and the discount's weights are
+parameters, so one solver serves every state and every discount.
+"""
+
+from __future__ import annotations
+
+import weakref
+from typing import NamedTuple
+
+import numpy as np
+
+from ..arithmetic import Arithmetic
+from ..errors import InfeasibleError
+from ._ops import casadi_ops, require_casadi
+from .model import ContinuousModel
+
+__all__ = ["SEED_TIE", "VIOLATION_LIMIT", "BOX_MARGIN", "CACHE", "check_model", "check_solver", "initial_state",
+           "nlp", "ipopt", "weights", "default_seed", "LocalSolution", "solve_local"]
+
+#: Two local optima whose simulated costs differ by at most this count as equal; the earlier seed wins.
+SEED_TIE = 1e-10
+#: A solution whose simulated trajectory violates a constraint by more than this is infeasible.
+VIOLATION_LIMIT = 1e-6
+#: The open-loop NLP shrinks the state box by BOX_MARGIN * tol (relative to the bounds): room for IPOPT's defects.
+BOX_MARGIN = 1.0
+#: Per model object: its CasADi functions and IPOPT solvers (dropped with the model).
+CACHE: weakref.WeakKeyDictionary[ContinuousModel, dict] = weakref.WeakKeyDictionary()
+
+
+# ------------------------------------------------------------------ checks at the door
+def check_model(model):
+    if not isinstance(model, ContinuousModel):
+        raise TypeError(f"model: expected a ContinuousModel, got {type(model).__name__}")
+
+
+def check_solver(solver):
+    if solver != "local":
+        raise ValueError(f"solver={solver!r}: expected 'local' (IPOPT; a global solver is not available yet)")
+
+
+def initial_state(model: ContinuousModel, x0) -> np.ndarray:
+    """``x0`` as a point of ``X``: coordinates, or the name of one of ``model.initial_states``."""
+    if isinstance(x0, str):
+        if x0 not in model.initial_states:
+            names = ", ".join(repr(k) for k in model.initial_states) or "none"
+            raise ValueError(f"x0={x0!r}: not a named initial state of model {model.name} (its names: {names})")
+        return np.array(model.initial_states[x0], dtype=float)
+    return model.check_point(x0)
+
+
+# ------------------------------------------------------------------ CasADi functions and IPOPT solvers
+def _cached(model, key, build):
+    slot = CACHE.setdefault(model, {})
+    if key not in slot:
+        slot[key] = build()
+    return slot[key]
+
+
+def _symbolic(model):
+    """CasADi functions ``f``, ``l`` and ``admissible`` (or None) of the model."""
+    def build():
+        ca, ops = require_casadi(), casadi_ops()
+        x, u = ca.SX.sym("x", model.state_dim), ca.SX.sym("u", model.input_dim)
+        fx = ca.SX(model.f(x, u, ops))
+        if fx.shape != (model.state_dim, 1):
+            raise ValueError(f"model {model.name}: f returned shape {fx.shape}, expected ({model.state_dim}, 1)")
+        out = {"f": ca.Function("f", [x, u], [fx])}
+        for key, fun in (("l", model.cost), ("a", model.admissible)):
+            if fun is None:
+                out[key] = None
+                continue
+            e = ca.SX(fun(x, u, ops))
+            if e.shape != (1, 1):
+                raise ValueError(f"model {model.name}: {key} returned shape {e.shape}, expected a scalar")
+            out[key] = ca.Function(key, [x, u], [e])
+        return out
+    return _cached(model, "symbolic", build)
+
+
+def _ipopt_options(tol: float, max_iter: int) -> dict:
+    return dict(expand=True, print_time=False, error_on_fail=False,
+                ipopt=dict(print_level=0, sb="yes", tol=tol, constr_viol_tol=tol, acceptable_tol=max(tol, 1e-9),
+                           max_iter=max_iter, bound_relax_factor=0.0, mu_strategy="adaptive"))
+
+
+def nlp(model, N: int, periodic: bool, tol: float, max_iter: int):
+    """The cached IPOPT solver of the horizon-``N`` problem (or the ``N``-periodic orbit) and its bounds."""
+    def build():
+        ca = require_casadi()
+        sym = _symbolic(model)
+        n, m = model.state_dim, model.input_dim
+        X, U = ca.MX.sym("X", n, N), ca.MX.sym("U", m, N)
+        if periodic:  # x_0..x_{p-1}, x_p = x_0
+            P = ca.MX.sym("P", 0)
+            Xk, Xnext, w = X, ca.horzcat(X[:, 1:], X[:, :1]), ca.DM.ones(N) / N
+        else:  # x_1..x_N, x_0 and the weights are parameters
+            P = ca.MX.sym("P", n + N)
+            Xk, Xnext, w = ca.horzcat(P[:n], X[:, :N - 1]), X, P[n:]
+        g = [ca.vec(Xnext - sym["f"].map(N)(Xk, U))]
+        if sym["a"] is not None:
+            g.append(ca.vec(sym["a"].map(N)(Xk, U)))
+        problem = dict(x=ca.vertcat(ca.vec(X), ca.vec(U)), p=P, f=ca.mtimes(sym["l"].map(N)(Xk, U), w),
+                       g=ca.vertcat(*g))
+        solver = ca.nlpsol(f"{model.name}_{'orbit' if periodic else 'ocp'}_{N}", "ipopt", problem,
+                           _ipopt_options(tol, max_iter))
+        ng_a = N if sym["a"] is not None else 0
+        # open loops: the state box shrunk by tol (relative), so that IPOPT's dynamics defects (<= tol) leave the
+        # simulation inside X; orbits keep the box (their defects are reported, not simulated away)
+        lo, hi = model.state_lo, model.state_hi
+        shrink = 0.0 if periodic else np.minimum(BOX_MARGIN * tol * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi))),
+                                                 (hi - lo) / 4)
+        bounds = dict(lbx=np.concatenate([np.tile(lo + shrink, N), np.tile(model.input_lo, N)]),
+                      ubx=np.concatenate([np.tile(hi - shrink, N), np.tile(model.input_hi, N)]),
+                      lbg=np.zeros(n * N + ng_a), ubg=np.concatenate([np.zeros(n * N), np.full(ng_a, np.inf)]))
+        return solver, bounds
+    return _cached(model, ("orbit" if periodic else "ocp", N, float(tol), int(max_iter)), build)
+
+
+def ipopt(solver, bounds, z0, p):
+    """``(z, return status)`` of one IPOPT run from ``z0`` with parameters ``p``."""
+    res = solver(x0=z0, p=p, **bounds)
+    return np.array(res["x"], dtype=float).ravel(), str(solver.stats()["return_status"])
+
+
+# ------------------------------------------------------------------ open loops
+def weights(discount, N: int) -> np.ndarray:
+    """The weights ``w_N(0..N-1)`` of a normalised discount, as floats."""
+    w = np.array([float(discount.weight(N, k, Arithmetic(exact=False))) for k in range(N)])
+    if not np.all(np.isfinite(w)):
+        raise ValueError(f"discount {discount.name}: weights w_{N}(k) must be finite, got {w.tolist()}")
+    return w
+
+
+def _seed_pair(model, x0, N, seed, what, quiet):
+    """``(states (N+1, n), inputs (N, m))`` of a seed given as inputs, a pair or a Plan-like object.
+
+    A malformed seed raises; one whose cost is undefined raises too, or gives
+    None when ``quiet``.
+    """
+    if hasattr(seed, "inputs") and hasattr(seed, "states"):
+        seed = (seed.states, seed.inputs)
+    if isinstance(seed, tuple) and len(seed) == 2:
+        states, inputs = (np.asarray(v, dtype=float) for v in seed)
+    else:
+        states, inputs = None, np.asarray(seed, dtype=float)
+    n, m = model.state_dim, model.input_dim
+    if inputs.size != N * m:
+        raise ValueError(f"{what}: expected {N} inputs of dimension {m} (shape ({N}, {m})), got shape {inputs.shape}")
+    inputs = model.clip_input(inputs.reshape(N, m))
+    if states is None:
+        states = model.simulate(x0, inputs)
+    elif states.size in (N * n, (N + 1) * n):
+        states = np.vstack([x0[None, :], states.reshape(-1, n)[-N:]])
+    else:
+        raise ValueError(f"{what}: expected {N} or {N + 1} states of dimension {n}, got shape {states.shape}")
+    with np.errstate(all="ignore"):
+        costs = model.stage_cost(states[:-1], inputs)
+    bad = np.flatnonzero(~np.isfinite(costs) | ~np.all(np.isfinite(states[1:]), axis=1))
+    if bad.size:
+        if quiet:
+            return None
+        k = int(bad[0])
+        raise ValueError(f"{what}: the cost is undefined at step k={k} (x={states[k].tolist()}, "
+                         f"u={inputs[k].tolist()}); give a seed inside the model's domain")
+    return states, inputs
+
+
+def default_seed(model, N) -> list:
+    """Zero inputs clipped into ``U``; the box centre (used where the cost of zero inputs is undefined)."""
+    return [np.tile(model.clip_input(np.zeros(model.input_dim)), (N, 1)),
+            np.tile(model.box_centre()[1], (N, 1))]
+
+
+def _snap(model, u, rel: float = 1e-8):
+    """``u`` with components within ``rel`` (relative) of a bound of ``U`` put on it; None if nothing moves.
+
+    An interior-point solution keeps active bounds at a distance of about its
+    barrier parameter; on the bound the cost is lower when the bound is truly active.
+    """
+    lo, hi = model.input_lo, model.input_hi
+    gap = rel * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
+    snapped = np.where(u - lo <= gap, lo, np.where(hi - u <= gap, hi, u))
+    return None if np.array_equal(snapped, u) else snapped
+
+
+def _candidate(model, x0, w, u):
+    """``(value, states, inputs, violation, change)`` of the inputs ``u``, simulated and polished.
+
+    ``value`` is ``inf`` if the polished trajectory is infeasible.
+    """
+    xs, us, change, _ = model.rollout(x0, u)
+    viol = model.trajectory_violation(xs, us)
+    with np.errstate(all="ignore"):
+        value = float(np.dot(w, model.stage_cost(xs[:-1], us)))
+    return (value if np.isfinite(value) and viol <= VIOLATION_LIMIT else np.inf), xs, us, viol, change
+
+
+class LocalSolution(NamedTuple):
+    """The winner of :func:`solve_local` (cost, trajectory, violation, polish, IPOPT status, seed) and the runs."""
+
+    value: float
+    states: np.ndarray
+    inputs: np.ndarray
+    violation: float
+    projection: float
+    status: str
+    seed: int
+    solved: int
+
+
+def solve_local(model, x0, N, w, seeds, tol, max_iter) -> LocalSolution:
+    """The lowest local optimum of the horizon-``N`` problem over ``seeds``.
+
+    ``seeds`` is a list of ``(label, seed, quiet)``: each seed is solved in turn
+    (``label`` names it in errors); a ``quiet`` seed whose cost is undefined
+    is skipped. If every seed was skipped, the default seeds are solved
+    instead. A later local optimum must beat an earlier one by more than
+    :data:`SEED_TIE`. ``seed`` of the result is the winner's index in ``seeds``
+    (or ``len(seeds) + j`` for the ``j``-th default seed).
+
+    Raises
+    ------
+    ValueError
+        A malformed seed, or a seed that is not quiet and whose cost is undefined.
+    InfeasibleError
+        If no seed gives a solution within :data:`VIOLATION_LIMIT` of the constraints.
+    """
+    solver, bounds = nlp(model, N, False, tol, max_iter)
+    pairs = [_seed_pair(model, x0, N, s, label, quiet) for label, s, quiet in seeds]
+    if all(p is None for p in pairs):
+        pairs += [_seed_pair(model, x0, N, s, "default seed", True) for s in default_seed(model, N)]
+    p = np.concatenate([x0, w])
+    best, statuses = None, []
+    for i, pair in enumerate(pairs):
+        if pair is None:
+            continue
+        states, inputs = pair
+        z0 = np.concatenate([np.clip(states[1:], model.state_lo, model.state_hi).ravel(), inputs.ravel()])
+        z, status = ipopt(solver, bounds, z0, p)
+        statuses.append(status)
+        u = z[N * model.state_dim:].reshape(N, model.input_dim)
+        cand = _candidate(model, x0, w, u)
+        snapped = _snap(model, u)  # near-bound inputs on the bound: kept if lower and no less feasible
+        if snapped is not None:
+            other = _candidate(model, x0, w, snapped)
+            if other[0] < cand[0] and other[3] <= cand[3]:
+                cand = other
+        if np.isfinite(cand[0]) and (best is None or cand[0] < best[0][0] - SEED_TIE):
+            best = (cand, status, i)
+    if best is None:
+        raise InfeasibleError(f"no seed gave a solution within {VIOLATION_LIMIT} of the constraints from "
+                              f"x0={x0.tolist()} (horizon {N}, model {model.name}); IPOPT: {sorted(set(statuses))}")
+    (value, xs, us, viol, change), status, i = best
+    return LocalSolution(value=value, states=xs, inputs=us, violation=viol, projection=change, status=status, seed=i,
+                         solved=len(statuses))

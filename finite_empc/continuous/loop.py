@@ -1,0 +1,331 @@
+"""MPC closed loops of a continuous model: one local solve (per seed) per MPC step.
+
+:func:`closed_loop` simulates the MPC closed loop of the continuous system:
+``mu_N^beta`` of eq. (mpc_cl) (``discount="linear"``), undiscounted MPC
+``mu_N^1``, or p-step MPC ``nu_N`` (``discount="undiscounted", apply=p``).
+At each MPC step the horizon-``N`` problem of
+:func:`~finite_empc.continuous.local.solve_ocp` is solved from the current
+state, from each seed; the lowest local optimum's first input(s) are applied.
+
+Seeds decide which local optimum a step finds. The shifted previous plan is
+what a warm-started continuous MPC solver has; a grid's optimal open loop
+(:func:`grid_seeds`, or ``grid=`` here) starts in the basin of the grid's
+global optimum, as :func:`finite_empc.continuous.refine.refine_closed_loop`
+does (same seeds, same order; IPOPT with exact derivatives instead of SLSQP
+with finite differences).
+
+The result, :class:`ContinuousClosedLoop`, is a finite simulation; its
+``J_T``, ``J^tr`` and ``J_av`` are the formulas of
+:mod:`finite_empc._performance`, shared with the finite closed loops of
+:mod:`finite_empc.mpc`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import _performance
+from .._args import check_count, check_horizon, resolve_l_star
+from ..arithmetic import Arithmetic
+from ..discount import as_discount
+from ..errors import InfeasibleError
+from ..mpc._feedback import _resolve_solution
+from ._nlp import check_model, check_solver, default_seed, initial_state, solve_local, weights
+from ._seeds import GridSeeds, check_grid, grid_seeds, needed_horizon
+from .model import ContinuousModel
+
+__all__ = ["StepRecord", "ContinuousClosedLoop", "closed_loop", "grid_seeds", "GridSeeds"]
+
+#: A continuous closed loop's costs are floats.
+FLOAT = Arithmetic(exact=False)
+
+
+def _reference(l_star):
+    """``(l*, p*)`` of a number, a :class:`PeriodicOrbit` (its minimal period), a Refinement or an Orbit."""
+    value, period = resolve_l_star(FLOAT, l_star)
+    minimal = getattr(l_star, "minimal_period", None)
+    return value, (int(minimal) if minimal is not None else period)
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One MPC solve of a :class:`ContinuousClosedLoop`.
+
+    Attributes
+    ----------
+    step : int
+        Time ``t`` of the solve.
+    state : ndarray
+        ``x(t)``.
+    value : float
+        The winning plan's simulated cost ``J_N^w(x(t), u)``.
+    status : str
+        IPOPT's return status of the winning seed.
+    seed : str
+        Which seed won: ``"grid horizon n"`` (a grid seed), ``"seeds[i]"``
+        (from the ``seeds`` callable), ``"shifted"`` (the previous plan
+        shifted) or ``"default"``.
+    candidates : int
+        Seeds solved.
+    projection : float
+        Largest input change of the polish at this solve.
+    """
+
+    step: int
+    state: np.ndarray = field(repr=False)
+    value: float
+    status: str
+    seed: str
+    candidates: int
+    projection: float
+
+
+@dataclass(frozen=True)
+class ContinuousClosedLoop:
+    """An MPC closed loop of a continuous model; see :func:`closed_loop`.
+
+    A finite simulation: ``J_T`` is known for ``T <= steps``.
+
+    Attributes
+    ----------
+    horizon, apply : int
+        ``N`` and the inputs applied per solve (``p`` for p-step MPC).
+    discount : str
+    states : ndarray, shape (steps + 1, n)
+        ``x(0) = x0, ..., x(steps)``, each inside ``X`` (exactly, after the polish).
+    inputs : ndarray, shape (steps, m)
+    costs : ndarray, shape (steps,)
+        ``l(x(t), u(t))``.
+    records : tuple of StepRecord
+        One per solve.
+    max_violation : float
+        Largest violation over the chosen plans and the closed-loop trajectory.
+    l_star : float or None
+        Reference ``l*``; ``period``: its ``p*`` (or None).
+    """
+
+    horizon: int
+    discount: str
+    apply: int
+    states: np.ndarray = field(repr=False)
+    inputs: np.ndarray = field(repr=False)
+    costs: np.ndarray = field(repr=False)
+    records: tuple = field(repr=False)
+    max_violation: float
+    l_star: float | None = None
+    period: int | None = None
+
+    @property
+    def steps(self) -> int:
+        return len(self.inputs)
+
+    @property
+    def solves(self) -> int:
+        """Local solves run (one per seed and MPC step)."""
+        return sum(r.candidates for r in self.records)
+
+    @property
+    def projection(self) -> float:
+        """Largest input change made by the polish over all solves."""
+        return max((r.projection for r in self.records), default=0.0)
+
+    def _p(self, p):
+        return check_horizon(self.period if p is None and self.period is not None else (1 if p is None else p), "p")
+
+    def accumulated_cost(self, T: int) -> float:
+        """``J_T(x0, mu) = sum_{t<T} l(x(t), u(t))`` (Section 'Problem setup') for ``0 <= T <= steps``.
+
+        Raises
+        ------
+        ValueError
+            ``T < 0`` or ``T > steps`` (a finite simulation: pass a larger ``steps=`` to :func:`closed_loop`).
+        """
+        return _performance.accumulated_cost(FLOAT, self.costs, 0, 0, T)
+
+    def average_cost(self, p: int | None = None) -> float:
+        """Mean stage cost of the last ``p`` steps (default the reference period, else 1): ``J_inf^av`` once settled.
+
+        Not exact: a continuous closed loop need not become periodic in finitely
+        many steps; compare successive windows of ``costs`` to see whether it has settled.
+        """
+        p = self._p(p)
+        if p > self.steps:
+            raise ValueError(f"p={p}: expected at most steps={self.steps}")
+        return _performance.average_cost(FLOAT, self.costs[-p:])
+
+    def transient_performance(self, T0: int = 25, p: int | None = None, l_star=None) -> float:
+        """``J^tr = (1/p) sum_{T=T0}^{T0+p-1} (J_T - T l*)`` (Example 'Harmonic oscillator', point (iii)).
+
+        ``p`` defaults to the reference period (the paper: ``p* = 6``, ``T = 25..30``);
+        ``l_star`` to the closed loop's reference (a number or a
+        :class:`~finite_empc.continuous.periodic.PeriodicOrbit`, whose minimal period is then ``p``).
+        """
+        if l_star is None:
+            if self.l_star is None:
+                raise ValueError("l* is unknown: pass l_star= (a number or a PeriodicOrbit) here or to closed_loop")
+            ls, period = self.l_star, self.period
+        else:
+            ls, period = _reference(l_star)
+        p = check_horizon(p if p is not None else (period if period is not None else 1), "p")
+        return _performance.transient_performance(FLOAT, self.accumulated_cost, ls, T0, p)
+
+
+def _shifted(plan, a: int):
+    """The previous plan shifted by ``a`` steps, its last input (and state) repeated (``a = N``: only those)."""
+    N = len(plan.inputs)
+    xs, us = plan.states[a:], (plan.inputs[a:] if a < N else plan.inputs[-1:])
+    return (np.vstack([xs, np.repeat(xs[-1:], N + 1 - len(xs), axis=0)]),
+            np.vstack([us, np.repeat(us[-1:], N - len(us), axis=0)]))
+
+
+def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", steps: int = 60, *, apply: int = 1,
+                solver: str = "local", grid=None, solution=None, seeds=None, shift: bool = True, spread: int = 0,
+                horizons=(), spread_steps: int | None = None, l_star=None, tol: float = 1e-12,
+                max_iter: int = 3000) -> ContinuousClosedLoop:
+    """The MPC closed loop of the continuous system, one local solve (per seed) per MPC step.
+
+    At ``t = 0, apply, 2 apply, ...`` the problem of :func:`~finite_empc.continuous.local.solve_ocp`
+    is solved from ``x(t)`` (one cached NLP, ``x(t)`` a parameter) from each
+    seed, in this order: with ``grid=``, the grid's optimal open loops
+    (:func:`grid_seeds`); those of ``seeds(t, x(t))``; with ``shift=True``,
+    the previous plan shifted by ``apply`` steps (the warm start of a
+    continuous MPC solver); with none of these, the default seed. The first
+    ``apply`` inputs of the lowest local optimum (a later seed must beat an
+    earlier one by more than :data:`~finite_empc.continuous.local.SEED_TIE`)
+    are applied: ``mu_N^beta`` of eq. (mpc_cl) for the linear discount;
+    p-step MPC ``nu_N`` is ``discount="undiscounted", apply=p``. Every
+    applied input is polished
+    (:meth:`~finite_empc.continuous.model.ContinuousModel.project_input`) so
+    that each ``x(t)`` lies inside ``X``.
+
+    With ``grid=`` and ``shift=False`` the seeds are those of
+    :func:`finite_empc.continuous.refine.refine_closed_loop` with the same
+    ``spread``, ``horizons`` and ``spread_steps``.
+
+    Parameters
+    ----------
+    model : ContinuousModel
+    x0 : array_like or str
+        Initial state in ``X``, or the name of one of ``model.initial_states`` (e.g. ``"x0^1"``).
+    horizon : int
+        ``N``.
+    discount : str, Discount or callable
+    steps : int
+        Closed-loop steps (the paper simulates 60).
+    apply : int
+        Inputs applied per solve, ``1 <= apply <= N``.
+    solver : str
+        ``"local"``.
+    grid : GriddedSystem, optional
+        A grid of ``model`` whose optimal open loops seed every solve (its
+        boxes, and its costs and moves on a sample of transitions, are checked
+        against the model).
+    solution : Solution, optional
+        The grid's DP solution for ``discount`` (horizon at least ``N``;
+        ``N + spread`` and the ``horizons`` for all their seeds). Default:
+        solved on ``grid`` to ``max(N + spread, horizons)``.
+    seeds : callable, optional
+        ``seeds(t, x) -> list of seeds`` (as in :func:`~finite_empc.continuous.local.solve_ocp`),
+        e.g. a :func:`grid_seeds` source.
+    shift : bool
+        Also seed with the shifted previous plan (default True).
+    spread, horizons, spread_steps
+        The grid seeds of the horizons ``N +- spread`` and ``horizons``, at
+        the first ``spread_steps`` solves (default every solve); see
+        :func:`grid_seeds`. Only with ``grid=``.
+    l_star : float or PeriodicOrbit, optional
+        Reference ``l*`` (and ``p*``) for :meth:`ContinuousClosedLoop.transient_performance`.
+    tol, max_iter : float, int
+        IPOPT settings.
+
+    Returns
+    -------
+    ContinuousClosedLoop
+
+    Raises
+    ------
+    TypeError
+        A model that is not a ContinuousModel, ``seeds`` not callable, ``grid``
+        not a GriddedSystem, a non-int option.
+    ValueError
+        Bad arguments (as in :func:`~finite_empc.continuous.local.solve_ocp`;
+        ``apply > N``; a grid of another model; a ``solution`` of another
+        grid, discount or too short a horizon; grid options without ``grid``;
+        a seed from ``seeds`` whose cost is undefined, naming the step and the seed).
+    InfeasibleError
+        If a step has no feasible solution or its input cannot keep the next
+        state in ``X`` (naming the step and the state).
+
+    Examples
+    --------
+    >>> from finite_empc.continuous.examples import growth_model
+    >>> cl = closed_loop(growth_model(), "x0", 2, "undiscounted", steps=40)
+    >>> xs = 1.7 ** (1 / 0.66)  # the optimal steady state, l* = -log(5 xs^0.34 - xs)
+    >>> round(float(cl.average_cost() + np.log(5 * xs ** 0.34 - xs)), 8)  # Fig. 'conv_speed': 0.0256512326473008
+    0.02565123
+    """
+    check_model(model)
+    check_solver(solver)
+    N = check_horizon(horizon)
+    steps, apply = check_horizon(steps, "steps"), check_horizon(apply, "apply")
+    if apply > N:
+        raise ValueError(f"apply={apply}: expected at most horizon={N}")
+    if seeds is not None and not callable(seeds):
+        raise TypeError(f"seeds: expected a callable seeds(t, x) -> list of seeds, got {type(seeds).__name__}")
+    if isinstance(seeds, GridSeeds) and seeds.horizon != N:
+        raise ValueError(f"seeds: grid seeds of horizon {seeds.horizon}, but horizon={N}")
+    d = as_discount(discount)
+    w = weights(d, N)
+    x = initial_state(model, x0)
+    ls, period = (None, None) if l_star is None else _reference(l_star)
+    source = None
+    if grid is None:
+        given = [k for k, v in (("solution", solution), ("spread_steps", spread_steps)) if v is not None]
+        given += [k for k, v in (("spread", spread), ("horizons", tuple(horizons))) if v]
+        if given:
+            raise ValueError(f"{', '.join(given)}: options of the grid seeds; "
+                             "pass grid= (a GriddedSystem of the model)")
+    else:
+        check_grid(model, grid)
+        spread = check_count(spread, "spread")
+        horizons = sorted({check_horizon(n, "horizons item") for n in horizons})
+        sol = _resolve_solution(grid, N if solution is not None else needed_horizon(N, spread, horizons), d, solution)
+        source = grid_seeds(grid, sol, N, spread=spread, horizons=horizons, spread_steps=spread_steps, apply=apply)
+    states, inputs, records, prev, worst = [x], [], [], None, 0.0
+    while len(inputs) < steps:
+        t = len(inputs)
+        entries = [] if source is None else [(label, s, True) for label, s in source.named(t, x.copy())]
+        if isinstance(seeds, GridSeeds):
+            entries += [(label, s, True) for label, s in seeds.named(t, x.copy())]
+        elif seeds is not None:
+            entries += [(f"seeds[{i}]", s, False) for i, s in enumerate(list(seeds(t, x.copy()) or []))]
+        if shift and prev is not None:
+            entries.append(("shifted", _shifted(prev, apply), True))
+        if not entries:
+            entries = [("default", s, True) for s in default_seed(model, N)]
+        try:
+            plan = solve_local(model, x, N, w, entries, tol, max_iter)
+        except InfeasibleError as e:
+            raise InfeasibleError(f"closed loop step t={t}, state x={x.tolist()}: {e}") from None
+        except ValueError as e:
+            raise ValueError(f"closed loop step t={t}, state x={x.tolist()}: {e}") from None
+        label = entries[plan.seed][0] if plan.seed < len(entries) else "default"
+        worst, start, applied = max(worst, plan.violation), x.copy(), plan.projection
+        for u in plan.inputs[:min(apply, steps - t)]:
+            u, x, change, viol = model.project_input(x, u)
+            if viol > 1e-12:
+                raise InfeasibleError(f"closed loop step t={len(inputs)}, state x={states[-1].tolist()}: no input "
+                                      f"near {u.tolist()} keeps the next state in the box (violation {viol:.3g})")
+            inputs.append(u)
+            states.append(x)
+            applied = max(applied, change)
+        records.append(StepRecord(step=t, state=start, value=plan.value, status=plan.status, seed=label,
+                                  candidates=plan.solved, projection=applied))
+        prev = plan
+    X, U = np.array(states), np.array(inputs).reshape(len(inputs), model.input_dim)
+    worst = max(worst, model.trajectory_violation(X, U))
+    return ContinuousClosedLoop(horizon=N, discount=d.name, apply=apply, states=X, inputs=U,
+                                costs=np.asarray(model.stage_cost(X[:-1], U), dtype=float).reshape(len(U)),
+                                records=tuple(records), max_violation=worst, l_star=ls, period=period)

@@ -1,0 +1,262 @@
+"""Tests of finite_empc.continuous.local, periodic and loop: IPOPT against brute force, the exact grid DP, the paper."""
+
+import csv
+import importlib.resources
+
+import numpy as np
+import pytest
+
+from finite_empc.continuous.examples import growth_model, oscillator_model
+from finite_empc.continuous.local import Plan, solve_ocp
+from finite_empc.continuous.loop import ContinuousClosedLoop, closed_loop
+from finite_empc.continuous.model import ContinuousModel
+from finite_empc.continuous.periodic import optimal_periodic_orbit
+from finite_empc.discount import exponential, weights
+from finite_empc.dp import solve
+from finite_empc.errors import InfeasibleError
+from finite_empc.models import GROWTH_STEADY_STATE, OSCILLATOR_REFINED_ORBIT, harmonic_oscillator, oscillator_matrices
+
+scipy_optimize = pytest.importorskip("scipy.optimize")
+
+XS = GROWTH_STEADY_STATE
+L_STAR_GROWTH = -np.log(5 * XS ** 0.34 - XS)
+#: The paper's l* of Example 'Harmonic oscillator' and Fig. 'tp' (LDE-MPC, J^tr at N = 15 and 24).
+PAPER_LSTAR = -0.2056157
+PAPER_TP_LINEAR = {15: 1.49581327774835, 24: 1.484611546324930}
+
+
+def state_points(system) -> np.ndarray:
+    """Coordinates of a gridded system's states (``system.points``; ``coordinates`` in older versions)."""
+    return np.asarray(system.coordinates if hasattr(system, "coordinates") else system.points)
+
+
+def paper_conv_speed(series: str, N: int) -> float:
+    """The paper's J_av - l* of Fig. 'conv_speed' (finite_empc/paper_data/conv_speed.csv)."""
+    text = (importlib.resources.files("finite_empc") / "paper_data" / "conv_speed.csv").read_text()
+    rows = csv.DictReader(line for line in text.splitlines() if not line.startswith("#"))
+    return next(float(r["value"]) for r in rows if r["series"] == series and int(r["N"]) == N)
+
+
+@pytest.fixture(scope="module")
+def osc():
+    return oscillator_model()
+
+
+@pytest.fixture(scope="module")
+def growth():
+    return growth_model()
+
+
+def discounted(model, plan, w):
+    return float(np.dot(w, model.stage_cost(plan.states[:-1], plan.inputs)))
+
+
+# ------------------------------------------------------------------ brute force
+def test_growth_horizon_one_goes_to_the_lower_bound(growth):
+    plan = solve_ocp(growth, [1.0], 1)
+    assert plan.inputs.tolist() == [[0.1]]
+    assert plan.value == pytest.approx(-np.log(5 - 0.1), rel=1e-15)
+
+
+@pytest.mark.parametrize("x0", [0.3, 1.0, 4.0])
+@pytest.mark.parametrize("discount, w", [("linear", [1.0, 0.5]), ("undiscounted", [1.0, 1.0])])
+def test_growth_horizon_two_against_dense_multistart(growth, x0, discount, w):
+    def J(u):
+        g0, g1 = 5 * x0 ** 0.34 - u[0], 5 * u[0] ** 0.34 - u[1]
+        return 1e6 if min(g0, g1) <= 0 else -w[0] * np.log(g0) - w[1] * np.log(g1)  # a wall outside the domain
+
+    best = np.inf
+    for u0 in np.linspace(0.1, min(10, 5 * x0 ** 0.34) - 1e-3, 7):  # many starts, dense SLSQP
+        r = scipy_optimize.minimize(J, [u0, 0.1], method="L-BFGS-B", bounds=[(0.1, 10)] * 2,
+                                    options=dict(ftol=1e-15, gtol=1e-12))
+        best = min(best, r.fun)
+    plan = solve_ocp(growth, [x0], 2, discount)
+    assert plan.value <= best + 1e-12
+    assert plan.value == pytest.approx(best, abs=1e-10)
+
+
+def test_oscillator_horizon_two_against_enumeration(osc):
+    # J = x0_1^3 + (1/2) (A x0 + B u)_1^3: cubic of a linear function of u, minimised over a fine u-grid
+    A, B = oscillator_matrices()
+    x0 = np.array([-0.9, 0.4])
+    g = np.linspace(-0.1, 0.1, 801)
+    U = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    X1 = x0 @ A.T + U @ B.T
+    ok = np.all(np.abs(X1) <= 1, axis=1)
+    J = x0[0] ** 3 + 0.5 * X1[ok, 0] ** 3
+    plan = solve_ocp(osc, x0, 2)
+    assert plan.value <= J.min() + 1e-13
+    assert plan.value == pytest.approx(J.min(), abs=1e-12)  # the optimum is a corner of U, on the u-grid
+
+
+# ------------------------------------------------------------------ the exact grid DP
+@pytest.fixture(scope="module")
+def grid():
+    s = harmonic_oscillator(spacing=0.05, orbit_points=False)
+    return s, solve(s, 10, "linear")
+
+
+@pytest.mark.parametrize("key", ["x0^1", "x0^2", "x0^3"])
+@pytest.mark.parametrize("N", [3, 6, 10])
+def test_oscillator_against_exact_grid_dp(osc, grid, key, N):
+    # Inner rule: every grid path is a feasible continuous path (inputs relaxed by tol = 1e-9), so the
+    # continuous optimum is at most the grid's value up to that relaxation; seeded with the grid's optimal
+    # open loop, the local solve starts in the grid's (globally optimal on the grid) basin.
+    s, sol = grid
+    x0 = osc.initial_states[key]
+    i = s.locate(x0)
+    np.testing.assert_allclose(state_points(s)[i], x0, atol=1e-12)
+    states, _ = sol.open_loop(s.states[i], N)
+    seed = (state_points(s)[list(states)], s.path_inputs(states))
+    v_grid = float(sol.value(s.states[i], N))
+    plan = solve_ocp(osc, x0, N, seeds=[seed])
+    assert plan.max_violation == 0.0
+    assert plan.value <= v_grid + 1e-8
+    assert v_grid - plan.value < 0.02 * N  # the grid's discretisation error (spacing 0.05)
+
+
+# ------------------------------------------------------------------ the plan
+def test_plan_is_the_simulation_of_its_inputs(osc):
+    x0 = osc.initial_states["x0^1"]
+    plan = solve_ocp(osc, x0, 12)
+    assert isinstance(plan, Plan) and plan.solver == "ipopt" and plan.horizon == 12 and plan.discount == "linear"
+    assert plan.states.shape == (13, 2) and plan.inputs.shape == (12, 2)
+    np.testing.assert_array_equal(plan.states, osc.simulate(x0, plan.inputs))
+    assert plan.value == discounted(osc, plan, (12 - np.arange(12)) / 12)
+    assert plan.max_violation == 0.0 and np.all(osc.state_violation(plan.states) == 0)
+    assert np.all(np.abs(plan.inputs) <= 0.1)
+    assert plan.solver_status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and plan.tolerance == 1e-12
+
+
+@pytest.mark.parametrize("discount, w", [
+    ("undiscounted", np.ones(8)),
+    (exponential(0.8), 0.8 ** np.arange(8)),
+    ("exponential:4/5", 0.8 ** np.arange(8)),
+    (lambda n, k: 1.0 if 2 * k < n else 2 * (n - k) / n, [1, 1, 1, 1, 1, 0.75, 0.5, 0.25]),
+    (weights(lambda n, k: (k + 1) / n, name="rising"), (np.arange(8) + 1) / 8),
+])
+def test_every_discount_form(growth, discount, w):
+    plan = solve_ocp(growth, [1.0], 8, discount)
+    assert plan.value == pytest.approx(discounted(growth, plan, w), rel=1e-15)
+    other = solve_ocp(growth, [1.0], 8, "linear")  # a different discount gives a different optimum
+    assert discounted(growth, plan, w) <= discounted(growth, other, w) + 1e-12
+
+
+def test_lowest_seed_wins_and_is_recorded(osc):
+    x0 = np.array([0.1, 0.0])
+    N = 9
+    a = solve_ocp(osc, x0, N, seeds=[np.full((N, 2), 0.1)])
+    b = solve_ocp(osc, x0, N, seeds=[np.full((N, 2), -0.1)])
+    both = solve_ocp(osc, x0, N, seeds=[np.full((N, 2), 0.1), np.full((N, 2), -0.1)])
+    assert both.value == min(a.value, b.value)
+    assert both.seed == (0 if a.value <= b.value + 1e-10 else 1)
+    again = solve_ocp(osc, x0, N, seeds=[both, (both.states[1:], both.inputs)])  # Plans and pairs as seeds
+    assert again.value <= both.value + 1e-12
+
+
+# ------------------------------------------------------------------ errors
+@pytest.mark.parametrize("call, exc, match", [
+    (lambda m: solve_ocp(m, [1.5, 0.0], 3), ValueError, r"x\[0\] = 1\.5 > state_hi\[0\] = 1\.0"),
+    (lambda m: solve_ocp(m, [0.0, 0.0], 0), ValueError, "horizon=0"),
+    (lambda m: solve_ocp(m, [0.0, 0.0], 2.5), TypeError, "horizon=2.5"),
+    (lambda m: solve_ocp(m, [0.0, 0.0], True), TypeError, "horizon=True"),
+    (lambda m: solve_ocp(m, [0.0, 0.0], 3, "quadratic"), ValueError, "unknown discount 'quadratic'"),
+    (lambda m: solve_ocp(m, [0.0, 0.0], 3, solver="scip"), ValueError, "solver='scip'"),
+    (lambda m: solve_ocp(m, [0.0, 0.0], 3, seeds=[np.zeros((2, 2))]), ValueError, r"seeds\[0\]: expected 3 inputs"),
+    (lambda m: solve_ocp(m, [0.0, 0.0], 3, seeds=[(np.zeros((7, 2)), np.zeros((3, 2)))]), ValueError, "states"),
+    (lambda m: solve_ocp("model", [0.0], 3), TypeError, "ContinuousModel"),
+    (lambda m: optimal_periodic_orbit(m, 0), ValueError, "period=0"),
+    (lambda m: optimal_periodic_orbit(m, 2, seeds=[np.zeros((3, 2))]), ValueError, r"seeds\[0\]: expected a lap of 2"),
+    (lambda m: closed_loop(m, [0.0, 0.0], 3, steps=2, apply=4), ValueError, "apply=4"),
+    (lambda m: closed_loop(m, [0.0, 0.0], 3, steps=2, seeds=[1]), TypeError, "callable"),
+])
+def test_bad_arguments(osc, call, exc, match):
+    with pytest.raises(exc, match=match):
+        call(osc)
+
+
+def test_seed_with_undefined_cost_names_seed_and_step(growth):
+    # x0 = 1: u0 = 2 is admissible (5 > 2), then x1 = 2 and u1 = 9 > 5 * 2^0.34 = 6.33: log of a negative number
+    with pytest.raises(ValueError, match=r"seeds\[1\]: the cost is undefined at step k=1"):
+        solve_ocp(growth, [1.0], 3, seeds=[np.full((3, 1), 0.5), [[2.0], [9.0], [1.0]]])
+    with pytest.raises(ValueError, match=r"step t=0.*seeds\[0\]: the cost is undefined at step k=0"):
+        closed_loop(growth, [1.0], 2, steps=3, seeds=lambda t, x: [np.full((2, 1), 7.0)])
+    with pytest.raises(ValueError, match=r"seeds\[0\]: the cost is undefined at k=0"):
+        optimal_periodic_orbit(growth, 1, seeds=[([1.0], [7.0])])
+
+
+def test_infeasible_problem_raises_infeasible_error():
+    # x+ = u with U = [2, 3] but X = [0, 1]: no step can stay in X
+    m = ContinuousModel("leave", lambda x, u, ops: ops.vertcat(u[0]), lambda x, u, ops: x[0] ** 2, [0.0], [1.0],
+                        [2.0], [3.0])
+    with pytest.raises(InfeasibleError, match=r"x0=\[0\.5\] \(horizon 2"):
+        solve_ocp(m, [0.5], 2)
+    with pytest.raises(InfeasibleError, match=r"step t=0, state x=\[0\.5\]"):
+        closed_loop(m, [0.5], 2, steps=2)
+
+
+# ------------------------------------------------------------------ periodic orbits
+def test_oscillator_optimal_orbit(osc):
+    seeded = optimal_periodic_orbit(osc, 6, seeds=[OSCILLATOR_REFINED_ORBIT])
+    assert seeded.l_star == pytest.approx(PAPER_LSTAR, abs=1e-7)  # Definition 'Optimal periodic orbit', p* = 6
+    assert seeded.period == seeded.minimal_period == 6 and seeded.max_violation < 1e-12
+    shift = int(np.argmin(np.abs(seeded.states - OSCILLATOR_REFINED_ORBIT[0]).sum(axis=1)))  # up to a phase shift
+    np.testing.assert_allclose(np.roll(seeded.states, -shift, axis=0), OSCILLATOR_REFINED_ORBIT, atol=1e-6)
+    assert seeded.states[:, 0].min() == pytest.approx(-1.0, abs=1e-10)  # the orbit touches the box
+    free = optimal_periodic_orbit(osc, 6)  # default multistart seeds
+    assert free.l_star == pytest.approx(seeded.l_star, abs=1e-10)
+    laps = optimal_periodic_orbit(osc, 12, seeds=[np.vstack([OSCILLATOR_REFINED_ORBIT] * 2)])
+    assert laps.minimal_period == 6 and laps.l_star == pytest.approx(seeded.l_star, abs=1e-10)
+
+
+def test_growth_optimal_orbit_is_the_steady_state(growth):
+    orbit = optimal_periodic_orbit(growth, 1)
+    assert orbit.states[0, 0] == pytest.approx(XS, rel=1e-8)
+    assert orbit.l_star == pytest.approx(L_STAR_GROWTH, abs=1e-13)
+    two = optimal_periodic_orbit(growth, 2, seeds=[([1.0, 3.0], [3.0, 1.0])])
+    assert two.minimal_period == 1 and two.l_star == pytest.approx(L_STAR_GROWTH, abs=1e-12)
+
+
+# ------------------------------------------------------------------ closed loops
+@pytest.mark.parametrize("discount, N", [("linear", 2), ("linear", 5), ("linear", 10),
+                                         ("undiscounted", 2), ("undiscounted", 5), ("undiscounted", 10)])
+def test_growth_closed_loop_against_fig_conv_speed(growth, discount, N):
+    # Example 'Economic growth': the closed loop settles at the fixed point of the MPC map; J_av - l*
+    cl = closed_loop(growth, [1.0], N, discount, steps=45)
+    assert abs(cl.states[-1, 0] - cl.states[-2, 0]) < 1e-13  # stationary
+    paper = paper_conv_speed(discount, N)
+    assert (cl.average_cost() - L_STAR_GROWTH) / paper == pytest.approx(1.0, abs=1e-5)
+    assert cl.max_violation == 0.0
+
+
+def test_oscillator_lde_closed_loop_against_fig_tp(osc):
+    orbit = optimal_periodic_orbit(osc, 6, seeds=[OSCILLATOR_REFINED_ORBIT])
+    cl = closed_loop(osc, osc.initial_states["x0^1"], 15, steps=31, l_star=orbit)
+    assert isinstance(cl, ContinuousClosedLoop) and cl.steps == 31 and cl.period == 6
+    assert cl.transient_performance(25) == pytest.approx(PAPER_TP_LINEAR[15], abs=1e-6)
+    manual = sum(cl.costs[:T].sum() - T * orbit.l_star for T in range(25, 31)) / 6  # J^tr as defined
+    assert cl.transient_performance(25, 6, l_star=orbit.l_star) == pytest.approx(manual, abs=1e-13)
+    assert cl.accumulated_cost(10) == pytest.approx(cl.costs[:10].sum(), abs=1e-15)
+    assert np.all(osc.state_violation(cl.states) == 0.0) and cl.max_violation == 0.0
+    np.testing.assert_array_equal(cl.costs, cl.states[:-1, 0] ** 3)
+    assert [r.seed for r in cl.records] == ["default"] + ["shifted"] * 30
+    with pytest.raises(ValueError, match="T=40"):
+        cl.accumulated_cost(40)
+
+
+def test_closed_loop_seeds_callable_and_p_step(osc):
+    calls = []
+
+    def seeds(t, x):
+        calls.append((t, x.tolist()))
+        return [np.zeros((12, 2))]
+
+    x0 = osc.initial_states["x0^3"]
+    cl = closed_loop(osc, x0, 12, "undiscounted", steps=13, apply=6, seeds=seeds, shift=False)
+    assert [t for t, _ in calls] == [0, 6, 12] and calls[0][1] == x0.tolist()
+    assert cl.apply == 6 and len(cl.records) == 3 and cl.steps == 13
+    assert {r.seed for r in cl.records} == {"seeds[0]"} and all(r.candidates == 1 for r in cl.records)
+    first = solve_ocp(osc, x0, 12, "undiscounted", seeds=[np.zeros((12, 2))])
+    np.testing.assert_allclose(cl.states[:7], first.states[:7], atol=1e-12)  # p-step MPC applies 6 inputs
+    with pytest.raises(ValueError, match="l\\* is unknown"):
+        cl.transient_performance(2, 6)
