@@ -8,7 +8,9 @@
     point of the MPC map ``x -> mu_N(x)``, and ``J_av = l(xbar_N, xbar_N)``
     exactly. ``xbar_N`` is computed by iterating the map with
     :func:`~finite_empc.continuous.local.solve_ocp` (warm started with the
-    shifted previous plan, Aitken-accelerated) until ``|mu_N(x) - x| <= 1e-14``.
+    shifted previous plan, Aitken/secant-accelerated) until ``|mu_N(x) - x| <= 2 tol max(1, |x0|)``:
+    :func:`finite_empc.continuous.steady.mpc_steady_state`, started from the
+    previous horizon's steady state (extrapolated as ``x_s - c/N`` for LDE-MPC).
     Two independent checks: the library's
     :func:`~finite_empc.continuous.loop.closed_loop` from the paper run's
     ``x0 = 1`` ends at the same state (small N), and a Newton solve of the
@@ -69,9 +71,9 @@ import time
 import numpy as np
 
 from finite_empc.continuous.examples import growth_model, oscillator_model
-from finite_empc.continuous.local import solve_ocp
 from finite_empc.continuous.loop import closed_loop
 from finite_empc.continuous.periodic import optimal_periodic_orbit
+from finite_empc.continuous.steady import mpc_steady_state
 
 XS = 1.7 ** (1 / 0.66)  # the optimal steady state of Example 'Economic growth'
 GS = 5 * XS ** 0.34 - XS
@@ -97,37 +99,6 @@ def weights(discount: str, N: int) -> np.ndarray:
 
 
 # ------------------------------------------------------------------ (a) growth
-def mpc_fixed_point(model, N, discount, x, tol, seed=None):
-    """``(xbar, plan, solves)``: the fixed point of ``mu_N`` by Aitken-accelerated iteration of :func:`solve_ocp`."""
-    solves = 0
-
-    def mu(x, plan):
-        nonlocal solves
-        solves += 1
-        seeds = None if plan is None else [(np.vstack([[x], plan.states[2:], plan.states[-1:]]),
-                                            np.vstack([plan.inputs[1:], plan.inputs[-1:]]))]
-        if seeds is None and seed is not None:
-            seeds = [seed]
-        try:
-            p = solve_ocp(model, [x], N, discount, seeds=seeds, tol=tol)
-        except ValueError:  # an undefined warm start: fall back to the default seed
-            p = solve_ocp(model, [x], N, discount, tol=tol)
-        return float(p.inputs[0, 0]), p
-
-    x1, plan = mu(x, None)
-    for _ in range(60):
-        x2, plan2 = mu(x1, plan)
-        if abs(x2 - x1) <= 1e-14 * XS:
-            return x2, plan2, solves
-        x3, plan3 = mu(x2, plan2)
-        if abs(x3 - x2) <= 1e-14 * XS:
-            return x3, plan3, solves
-        den = (x3 - x2) - (x2 - x1)
-        acc = x3 - (x3 - x2) ** 2 / den if den != 0 else x3
-        x1, plan = (acc, plan3) if 0.1 < acc < 10 and abs(acc - x3) < 10 * abs(x3 - x1) + 1e-12 else (x3, plan3)
-    raise RuntimeError(f"N={N} {discount}: the MPC map did not settle")
-
-
 def kkt_fixed_point(plan, discount, iterations=30):
     """Newton on the first-order conditions of ``x = mu_N(x)`` for the growth model (independent of IPOPT).
 
@@ -172,16 +143,19 @@ def growth(max_n: int, tol: float):
     print(f"(a) Example 'Economic growth', l* = {L_STAR:.15f} (x_s = {XS:.15f}); IPOPT tol {tol:g}", flush=True)
     print(f"{'series':>12} {'N':>6} {'J_av - l*':>22} {'ratio to paper':>16} {'Newton ratio':>14} "
           f"{'|dx| ipopt-newton':>17} {'rel. uncert.':>12} {'solves':>6} {'s':>6}", flush=True)
-    results, x, done = {}, 1.0, {}
+    results, done, prev = {}, {}, {}
     worst = (0.0, None)
     for series, N, ref in rows:
         t = time.perf_counter()
         if (series, N) not in done:
-            seed = None if not done else np.full((N, 1), x)
-            xbar, plan, solves = mpc_fixed_point(m, N, series, x, tol, seed=seed)
+            x, rate, Np = prev.get(series, (1.0, None, None))
+            if series == "linear" and Np is not None and Np > 5:
+                x = XS - (XS - x) * Np / N  # x_s - xbar_N ~ 1/N
+            ss = mpc_steady_state(m, N, series, x0=[x], tol=tol, rate=rate, seed=np.full((N, 1), x))
+            xbar, plan, solves = float(ss.state[0]), ss.plan, ss.solves
             xn = kkt_fixed_point(plan, series)
             done[(series, N)] = (xbar, xn, solves, time.perf_counter() - t)
-            x = xbar
+            prev[series] = (xbar, ss.rate, N)
         xbar, xn, solves, secs = done[(series, N)]
         e, en = excess(xbar), excess(xn)
         dx = max(abs(xbar - xn), 1e-15 * XS)

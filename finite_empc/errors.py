@@ -8,6 +8,9 @@
   library checks before returning a result (the reduced costs of an optimal
   orbit, a storage function, a lower bound) failed. On exact systems this
   never happens; in float mode a tolerance too tight for the data can cause it.
+* :class:`SteadyStateError` (a ``RuntimeError``): an iteration that should
+  settle on a steady state (the fixed point of an MPC map,
+  :func:`finite_empc.continuous.mpc_steady_state`) did not.
 
 Arguments of the wrong type or value still raise ``TypeError`` and
 ``ValueError`` naming the offending item.
@@ -15,7 +18,7 @@ Arguments of the wrong type or value still raise ``TypeError`` and
 
 from __future__ import annotations
 
-__all__ = ["InfeasibleError", "CertificateError"]
+__all__ = ["InfeasibleError", "CertificateError", "SteadyStateError"]
 
 
 class InfeasibleError(ValueError):
@@ -24,3 +27,7 @@ class InfeasibleError(ValueError):
 
 class CertificateError(RuntimeError):
     """A certificate checked by the library failed."""
+
+
+class SteadyStateError(RuntimeError):
+    """An MPC map's iteration did not settle on a fixed point (the closed loop may not converge to a steady state)."""

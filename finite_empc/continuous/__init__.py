@@ -21,6 +21,10 @@ Example 'Economic growth'):
   (``mu_N^beta``, ``mu_N^1``, p-step), each step seeded by the grid's optimal
   open loops (:func:`grid_seeds`) and by the shifted previous plan; every
   applied input is projected so that the next state lies in the box.
+* :func:`mpc_steady_state` (``steady.py``): the steady state a closed loop
+  converges to, as the fixed point of the MPC map ``x -> mu_N(x)``
+  (secant/Aitken-accelerated, warm-started solves): Fig. 'conv_speed' of the
+  growth model at every printed horizon up to ``N = 10^4``.
 * :mod:`finite_empc.continuous.refine`: the older SLSQP refinement
   (``refine_orbit``, ``refine_open_loop``, ``refine_closed_loop``; needs
   scipy), kept as a cross-check of the IPOPT solves.
@@ -35,7 +39,8 @@ from .local import Plan, clear_cache, solve_ocp
 from .loop import ContinuousClosedLoop, GridSeeds, StepRecord, closed_loop, grid_seeds
 from .model import ContinuousModel
 from .periodic import PeriodicOrbit, optimal_periodic_orbit
+from .steady import SteadyState, SteadyStateError, mpc_steady_state
 
 __all__ = ["ContinuousModel", "oscillator_model", "growth_model", "oscillator_matrices", "solve_ocp", "Plan",
            "clear_cache", "optimal_periodic_orbit", "PeriodicOrbit", "closed_loop", "ContinuousClosedLoop",
-           "StepRecord", "grid_seeds", "GridSeeds"]
+           "StepRecord", "grid_seeds", "GridSeeds", "mpc_steady_state", "SteadyState", "SteadyStateError"]

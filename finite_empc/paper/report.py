@@ -11,7 +11,7 @@ import time
 from typing import TYPE_CHECKING
 
 from .data import PAPER_LSTAR, PAPER_P_STAR, PAPER_SS_HORIZON, PAPER_T0
-from .growth import GROWTH_REFINE_MAX_N, GROWTH_REFINE_MAX_N_UNDISCOUNTED, GrowthFigure
+from .growth import GROWTH_PAPER_RESOLUTION, GrowthFigure
 from .motivating import MotivatingFigure
 from .oscillator import WAIT_HORIZON, GridConvergence, OscillatorStudy, PeriodFigure
 from .refined import (
@@ -223,7 +223,7 @@ def _oscillator(f: OscillatorStudy):
 def _refined(f: RefinedStudy):
     res, off = f.results, f.off
     diffs = [
-        f"Fig. 'tp' with refined continuous closed loops (grid-seeded SLSQP at every step): LDE-MPC's J^tr is "
+        f"Fig. 'tp' with refined continuous closed loops (grid-seeded IPOPT (local optima) at every step): LDE-MPC's J^tr is "
         f"within {f.lde_deviation:.1e} of the paper for N >= 15 (worst N = {f.lde_worst}); the grid alone is off by "
         f"up to 0.1 there. Refined loops differ from the paper by more than 1e-4 at N = {off['linear']} (LDE), "
         f"{off['pstep']} (p*-step) and {off['undiscounted']} (undiscounted): different local optima of a "
@@ -297,20 +297,36 @@ def _growth(f: GrowthFigure):
     selu = "\n".join(f"| {N} | {e:.3e} | {p:.3e} |" for N, (e, p) in f.undiscounted.items() if N in (1, 3, 6, 9, 12, 15))
     r = f.refined
     if r is None:
-        refined = "\nRefined growth loops skipped (scipy missing).\n"
+        refined = "\nContinuous growth steady states skipped (CasADi missing).\n"
     else:
         rl, ru = r.linear_ratios, r.undiscounted_ratios
-        diffs.append(f"Fig. 'conv_speed' with refined continuous closed loops (N <= {GROWTH_REFINE_MAX_N} LDE, "
-                     f"<= {GROWTH_REFINE_MAX_N_UNDISCOUNTED} undiscounted): ratio ours/paper {min(rl):.6f}..{max(rl):.6f} "
-                     f"(LDE) and {min(ru):.6f}..{max(ru):.6f} (undiscounted): the grid's ratios (previous item) are its "
-                     "discretisation error.")
-        refined = ("\nRefined continuous closed loops (`refine_closed_loop` seeded by this grid, 60 steps, J_av - l* "
-                   f"from the last stage cost, {r.elapsed:.1f} s; `conv_speed_refined.csv`): LDE-MPC for "
-                   f"the paper's N <= {GROWTH_REFINE_MAX_N}: ratio ours/paper {min(rl):.6f}..{max(rl):.6f}; undiscounted "
-                   f"for N <= {GROWTH_REFINE_MAX_N_UNDISCOUNTED}: {min(ru):.6f}..{max(ru):.6f}; largest change over the "
-                   f"last step {r.max_change:.1e}. Larger N stay grid-only: at N = 54 a loop takes about 8 s, "
-                   "at N = 92 44 s and 60 steps no longer settle to 1e-7; undiscounted values below 1e-9 are "
-                   "under the local solver's accuracy (about 1e-11 absolute).\n")
+        wr, ws, wn = r.worst
+        lr, _, ln = r.worst_linear
+        below = ", ".join(f"{s} N = {n} ({res:.0e})" for s, n, res in r.imprecise) or "none"
+        solver = (f"{r.solver.upper()} with exact derivatives (CasADi), tol {r.tolerance:g}; the fixed point of the "
+                  "MPC map x -> mu_N(x) by `mpc_steady_state` (Aitken/secant-accelerated, warm-started MPC solves, "
+                  f"|mu_N(xbar) - xbar| <= {r.max_residual:.1e})")
+        convex = ("The growth problem is convex, so IPOPT's local optimum is the global one, i.e. mu_N: with x+ = u the "
+                  "horizon-N cost is sum_k w_k l(u_{k-1}, u_k), each term -log of the concave 5 x^0.34 - u (convex), "
+                  "the weights w_k >= 0 and the constraints convex.")
+        diffs.append(f"Fig. 'conv_speed', continuous closed-loop steady states at all {len(rl)} LDE horizons (every row) the paper "
+                     f"prints (N <= {max(r.linear_horizons)}) and undiscounted N = {min(r.undiscounted_horizons)}.."
+                     f"{max(r.undiscounted_horizons)} ({solver}): ratio ours/paper of J_av - l* = l(xbar, xbar) - l* "
+                     f"within 1 +- {abs(lr - 1):.1e} for LDE-MPC (worst N = {ln}) and worst {wr:.8f} overall "
+                     f"({ws} N = {wn}) over the rows within the paper's own precision; the rows below it (the paper's "
+                     f"float64 value l(xbar, xbar) - l* is a multiple of ulp(l*) = 2^-52, resolution > "
+                     f"{GROWTH_PAPER_RESOLUTION:g}): {below}. Slope {r.slope:.6f} (paper's numbers {r.paper_slope:.6f}). "
+                     "The grid's ratios (previous item) are its discretisation error.")
+        refined = (f"\nContinuous closed-loop steady states (`conv_speed_refined.csv`, {r.elapsed:.1f} s on {r.jobs} "
+                   f"process(es), {r.solves} IPOPT solves): {solver}. {convex} J_av(x0, mu_N) = l(xbar_N, mu_N(xbar_N)) "
+                   "for every x0 whose closed loop converges to xbar_N; l(xbar, xbar) - l* is evaluated without "
+                   "cancellation. LDE-MPC at the paper's N = "
+                   f"{min(r.linear_horizons)}..{max(r.linear_horizons)} ({len(rl)} horizons): ratio ours/paper "
+                   f"{min(rl):.8f}..{max(rl):.8f} (worst N = {ln}); undiscounted N = {min(r.undiscounted_horizons)}.."
+                   f"{max(r.undiscounted_horizons)}: {min(ru):.8f}..{max(ru):.8f}; worst ratio within the paper's "
+                   f"precision {wr:.8f} ({ws} N = {wn}); below the paper's precision: {below}. LDE-MPC log-log slope "
+                   f"over N >= 10: {r.slope:.6f} (paper's numbers: {r.paper_slope:.6f}). Largest constraint violation "
+                   f"{r.max_violation:.1e}, largest stage-cost change over one closed-loop step {r.max_change:.1e}.\n")
     return diffs, (
         "## Fig. 'conv_speed' (economic growth)\n\n"
         f"Grid: graded around x_s = {f.steady_state:.6f} (first step {f.first_step}, ratio {f.ratio}), {f.n_states} "
