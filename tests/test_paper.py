@@ -91,3 +91,20 @@ def test_paper_data_sources():
     aap = paper.paper_series("aap")
     assert set(aap) == {"undiscounted", "linear", "pstep"}
     assert len(aap["linear"][0]) == 49 and aap["linear"][0][0] == 2
+
+
+def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise(tmp_path):
+    import io
+
+    from finite_empc.paper.run import Run
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    for log, bar in ((Terminal(), True), (io.StringIO(), False)):
+        run = Run(tmp_path, "quick", log)
+        assert run.map(lambda x: x + 1, range(4), 1, "steps", "steps") == [1, 2, 3, 4]
+        text = log.getvalue()
+        assert ("\r" in text and "[########################] steps: 4/4 steps" in text) == bar
+        assert "steps: 4/4 steps" in text and "steps/s" in text and text.endswith("s left\n")

@@ -77,12 +77,26 @@ class Run:
             self.log.flush()
 
     def progress(self, what: str, k: int, n: int, since: float, unit: str = "tasks"):
-        """``what: k/n unit, rate unit/s`` (since ``since``), at most every :data:`PROGRESS_EVERY` s and at ``k = n``."""
+        """``what: k/n unit, rate unit/s, eta`` (since ``since``).
+
+        On a terminal: a progress bar redrawn in place after every task. Not on
+        a terminal (a log file, CI): a plain line at most every
+        :data:`PROGRESS_EVERY` s and at ``k = n``.
+        """
         now = time.perf_counter()
+        rate = k / max(now - since, 1e-9)
+        eta = (n - k) / rate if rate > 0 else float("inf")
+        text = f"{what}: {k}/{n} {unit}, {rate:.3g} {unit}/s, {eta:.0f} s left"
+        if self.log is not None and getattr(self.log, "isatty", lambda: False)():
+            width = 24
+            bar = "#" * int(width * k / max(n, 1))
+            self.log.write(f"\r[{now - self.t0:6.1f} s] [{bar:<{width}}] {text}" + ("\n" if k >= n else ""))
+            self.log.flush()
+            return
         if k < n and now - self._last_progress < PROGRESS_EVERY:
             return
         self._last_progress = now
-        self.say(f"{what}: {k}/{n} {unit}, {k / max(now - since, 1e-9):.3g} {unit}/s")
+        self.say(text)
 
     def write_csv(self, name, header, rows):
         buf = io.StringIO()
