@@ -9,7 +9,9 @@ One home for what :mod:`~finite_empc.continuous.local` (open loops),
 * the CasADi functions of a model and the IPOPT solvers of its NLPs, built
   once per ``(model, horizon)`` and cached per model object (:func:`nlp`);
 * the horizon-``N`` open-loop solve from a list of seeds, with the numpy
-  simulation and polish of the winner (:func:`solve_local`).
+  simulation and polish of the winner (:func:`solve_local`), and the
+  escape from a plan whose Newton answer stopped at a flat stage
+  (:data:`FLAT_STAGE`).
 
 The NLPs are multiple-shooting problems: unknowns ``x_1..x_N`` and
 ``u_0..u_{N-1}`` (or one lap ``x_0..x_{p-1}``, ``u_0..u_{p-1}`` of an orbit),
@@ -32,7 +34,7 @@ from ._ops import casadi_ops, require_casadi
 from .model import ContinuousModel
 
 __all__ = ["SEED_TIE", "VIOLATION_LIMIT", "BOX_MARGIN", "CACHE", "check_model", "check_solver", "initial_state",
-           "nlp", "ipopt", "weights", "default_seed", "LocalSolution", "solve_local"]
+           "nlp", "ipopt", "weights", "default_seed", "LocalSolution", "solve_local", "flat_stages", "FLAT_STAGE"]
 
 #: Two local optima whose simulated costs differ by at most this count as equal; the earlier seed wins.
 SEED_TIE = 1e-10
@@ -40,6 +42,17 @@ SEED_TIE = 1e-10
 VIOLATION_LIMIT = 1e-6
 #: The open-loop NLP shrinks the state box by BOX_MARGIN * tol (relative to the bounds): room for IPOPT's defects.
 BOX_MARGIN = 1.0
+#: A stage ``k >= 1`` whose stage-cost gradient ``||grad_(x,u) l(x_k, u_k)||_inf`` is at most this is *flat*.
+#: IPOPT's exact-Hessian Newton steps are drawn to flat points of a cubic cost (on ``x^3`` Newton's
+#: stationarity step is ``x -> x/2``), where a plan can be stationary without being a local minimum: the
+#: oscillator's LDE-MPC at N = 20 from ``x0^1`` stops with ``x_1(7) = 3e-6``, and the cost falls by
+#: ``3.6e-5`` (as ``t^3``) along the line to a lower plan. When the lowest plan over the seeds has flat
+#: stages, the solve looks to both sides of each (:func:`_flat_escape`); a lower plan found there wins.
+FLAT_STAGE = 1e-8
+#: At most this many flat stages of a plan are looked at (each costs 2 to 4 IPOPT runs per cost coordinate).
+FLAT_BRANCHES = 2
+#: How far to each side of a flat stage ``x_j(k)`` the escape starts, relative to the width of the state box.
+FLAT_STEP = 1e-3
 #: Per model object: its CasADi functions and IPOPT solvers (dropped with the model), one set per thread: a
 #: CasADi solver must not run in two threads at once (it crashes), so threads of one process never share one.
 CACHE: weakref.WeakKeyDictionary[ContinuousModel, dict] = weakref.WeakKeyDictionary()
@@ -94,6 +107,9 @@ def _symbolic(model):
             if e.shape != (1, 1):
                 raise ValueError(f"model {model.name}: {key} returned shape {e.shape}, expected a scalar")
             out[key] = ca.Function(key, [x, u], [e])
+            if key == "l":
+                out["dl"] = ca.Function("dl", [x, u], [ca.jacobian(e, ca.vertcat(x, u))])
+                out["cost_states"] = [j for j in range(model.state_dim) if ca.depends_on(e, x[j])]
         return out
     return _cached(model, "symbolic", build)
 
@@ -216,8 +232,85 @@ def _candidate(model, x0, w, u):
     return (value if np.isfinite(value) and viol <= VIOLATION_LIMIT else np.inf), xs, us, viol, change
 
 
+def flat_stages(model, states, inputs) -> np.ndarray:
+    """The flat stages of a plan (:data:`FLAT_STAGE`): ``k >= 1`` with stage-cost gradient at most
+    ``FLAT_STAGE`` (sup norm).
+
+    ``states`` has ``N + 1`` rows (``x_0`` first; stage 0 is left out, its
+    state is fixed), ``inputs`` ``N``.
+    """
+    states, inputs = np.asarray(states, dtype=float), np.asarray(inputs, dtype=float)
+    xk, uk = states[1:len(inputs)], inputs[1:]
+    if len(xk) == 0:
+        return np.zeros(0, dtype=int)
+    mapped = _cached(model, ("dl", len(xk)), lambda: _symbolic(model)["dl"].map(len(xk)))
+    g = np.array(mapped(xk.T, uk.T), dtype=float)
+    g = g.reshape(len(xk), model.state_dim + model.input_dim)
+    with np.errstate(invalid="ignore"):
+        return 1 + np.flatnonzero(np.max(np.abs(g), axis=1) <= FLAT_STAGE)
+
+
+def _flat_escape(model, x0, w, solver, bounds, p, cand, status, statuses):
+    """The plan ``cand`` or a lower one found on either side of its flat stages (:data:`FLAT_STAGE`).
+
+    For each of the first :data:`FLAT_BRANCHES` flat stages ``k`` and each
+    state coordinate ``j`` the stage cost depends on, IPOPT is run from the
+    plan with ``x_j(k)`` moved by ``FLAT_STEP`` (times the box width) to
+    either side, with a bound that keeps it on that side. The answer is
+    feasible for the original problem too; where the new bound is inactive
+    it is a local optimum of it. Where the bound is active, IPOPT is run
+    once more from the answer without it, and the lower of the two is kept
+    (this run tends to return to the flat point: IPOPT's barrier moves a
+    warm start off its bounds). Each answer is simulated and polished like
+    any other.
+    Returns ``(candidate, status)``; the statuses of these runs are appended to ``statuses``.
+    """
+    if model.convex or not np.isfinite(cand[0]):  # convex: the local optimum is the optimum
+        return cand, status
+    flats = flat_stages(model, cand[1], cand[2])[:FLAT_BRANCHES]
+    n = model.state_dim
+    lo, hi = model.state_lo, model.state_hi
+    best = (cand, status)
+    for k in flats:
+        for j in _symbolic(model)["cost_states"]:
+            for side in (-1.0, 1.0):
+                target = cand[1][k, j] + side * FLAT_STEP * (hi[j] - lo[j])
+                if not lo[j] < target < hi[j]:
+                    continue
+                held = {key: np.array(v, dtype=float) for key, v in bounds.items()}
+                held["ubx" if side < 0 else "lbx"][(k - 1) * n + j] = target
+                xs = cand[1][1:].copy()
+                xs[k - 1, j] = target
+                z, st = ipopt(solver, held, np.concatenate([xs.ravel(), cand[2].ravel()]), p)
+                statuses.append(st)
+                runs = [(_candidate(model, x0, w, z[len(w) * n:].reshape(len(w), model.input_dim)), st)]
+                if abs(z[(k - 1) * n + j] - target) <= 1e-9 * max(1.0, abs(target)):  # held by the new bound:
+                    runs.append(_seed_run(model, x0, w, solver, bounds, z, p))  # let go (the lower one is kept)
+                    statuses.append(runs[-1][1])
+                for other, other_status in runs:
+                    if other[0] < best[0][0] - SEED_TIE:
+                        best = (other, other_status)
+    return best
+
+
+def _seed_run(model, x0, w, solver, bounds, z0, p):
+    """``(candidate, IPOPT status)`` of one seed: the IPOPT plan simulated and polished (:func:`_candidate`),
+    or its near-bound inputs put on the bounds (:func:`_snap`) where that is lower and no less feasible."""
+    N = len(w)
+    z, status = ipopt(solver, bounds, z0, p)
+    u = z[N * model.state_dim:].reshape(N, model.input_dim)
+    cand = _candidate(model, x0, w, u)
+    snapped = _snap(model, u)
+    if snapped is not None:
+        other = _candidate(model, x0, w, snapped)
+        if other[0] < cand[0] and other[3] <= cand[3]:
+            cand = other
+    return cand, status
+
+
 class LocalSolution(NamedTuple):
-    """The winner of :func:`solve_local` (cost, trajectory, violation, polish, IPOPT status, seed) and the runs."""
+    """The winner of :func:`solve_local` (cost, trajectory, violation, polish, IPOPT status, seed), the seeds
+    solved and the further IPOPT runs of the flat-stage escapes (:func:`_flat_escape`)."""
 
     value: float
     states: np.ndarray
@@ -227,6 +320,7 @@ class LocalSolution(NamedTuple):
     status: str
     seed: int
     solved: int
+    escapes: int = 0
 
 
 def solve_local(model, x0, N, w, seeds, tol, max_iter) -> LocalSolution:
@@ -251,26 +345,21 @@ def solve_local(model, x0, N, w, seeds, tol, max_iter) -> LocalSolution:
     if all(p is None for p in pairs):
         pairs += [_seed_pair(model, x0, N, s, "default seed", True) for s in default_seed(model, N)]
     p = np.concatenate([x0, w])
-    best, statuses = None, []
+    best, statuses, escapes = None, [], []
     for i, pair in enumerate(pairs):
         if pair is None:
             continue
         states, inputs = pair
         z0 = np.concatenate([np.clip(states[1:], model.state_lo, model.state_hi).ravel(), inputs.ravel()])
-        z, status = ipopt(solver, bounds, z0, p)
+        cand, status = _seed_run(model, x0, w, solver, bounds, z0, p)
         statuses.append(status)
-        u = z[N * model.state_dim:].reshape(N, model.input_dim)
-        cand = _candidate(model, x0, w, u)
-        snapped = _snap(model, u)  # near-bound inputs on the bound: kept if lower and no less feasible
-        if snapped is not None:
-            other = _candidate(model, x0, w, snapped)
-            if other[0] < cand[0] and other[3] <= cand[3]:
-                cand = other
         if np.isfinite(cand[0]) and (best is None or cand[0] < best[0][0] - SEED_TIE):
             best = (cand, status, i)
     if best is None:
         raise InfeasibleError(f"no seed gave a solution within {VIOLATION_LIMIT} of the constraints from "
                               f"x0={x0.tolist()} (horizon {N}, model {model.name}); IPOPT: {sorted(set(statuses))}")
+    # Newton may have stopped the winner at a flat point (FLAT_STAGE): look to both sides of its flat stages
+    best = (*_flat_escape(model, x0, w, solver, bounds, p, best[0], best[1], escapes), best[2])
     (value, xs, us, viol, change), status, i = best
     return LocalSolution(value=value, states=xs, inputs=us, violation=viol, projection=change, status=status, seed=i,
-                         solved=len(statuses))
+                         solved=len(statuses), escapes=len(escapes))

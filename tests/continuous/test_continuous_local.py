@@ -280,3 +280,38 @@ def test_closed_loop_seeds_callable_and_p_step(osc):
     np.testing.assert_allclose(cl.states[:7], first.states[:7], atol=1e-12)  # p-step MPC applies 6 inputs
     with pytest.raises(ValueError, match="l\\* is unknown"):
         cl.transient_performance(2, 6)
+
+
+def _cube_model():
+    """``x+ = u``, ``l = x^3``, ``X = [-1, 1]``, ``U = [-1, 1/2]``: Newton's stationarity step on ``x^3`` is ``x/2``."""
+    return ContinuousModel(name="cube", f=lambda x, u, ops: u, cost=lambda x, u, ops: x[0] ** 3,
+                           state_lo=[-1.0], state_hi=[1.0], input_lo=[-1.0], input_hi=[0.5])
+
+
+@pytest.mark.parametrize("fallback", [True, False])
+def test_flat_stage_escape(monkeypatch, fallback):
+    """From u = 0.3, exact-Hessian IPOPT stops at the flat point x = 0 of x^3 (stationary, not a minimum);
+    looking to both sides of the flat stages (FLAT_STAGE) reaches the minimum x = -1 at both stages."""
+    import finite_empc.continuous._nlp as nlp
+
+    if not fallback:
+        monkeypatch.setattr(nlp, "FLAT_STAGE", -1.0)  # no stage is flat: no escape
+    m = _cube_model()
+    plan = solve_ocp(m, [0.2], 3, "undiscounted", seeds=[[[0.3], [0.3], [0.0]]])
+    newton = nlp.solve_local(m, np.array([0.2]), 3, np.ones(3), [("seed", np.array([[0.3], [0.3], [0.0]]), False)],
+                             1e-12, 3000)
+    if fallback:
+        assert plan.value == pytest.approx(0.2 ** 3 - 2, abs=1e-9)
+        np.testing.assert_allclose(plan.inputs[:2, 0], [-1.0, -1.0], atol=1e-8)
+    else:  # the test can fail: without the fallback the plan sits on the flat point
+        assert plan.value > 0.2 ** 3 - 1e-6
+        np.testing.assert_allclose(newton.states[1:3, 0], 0.0, atol=1e-4)  # both stages on the flat point
+
+
+def test_flat_stages():
+    from finite_empc.continuous._nlp import flat_stages
+
+    m = _cube_model()
+    states, inputs = np.array([[0.2], [0.0], [1e-5], [0.5]]), np.array([[0.0], [1e-5], [0.5]])
+    assert flat_stages(m, states, inputs).tolist() == [1, 2]  # gradients 0 and 3e-10; stage 0 is fixed
+    assert flat_stages(m, np.array([[0.0], [0.5], [1e-3], [0.5]]), inputs).tolist() == []  # gradient 3e-6 at k = 2
