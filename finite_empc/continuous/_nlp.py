@@ -34,7 +34,8 @@ from ._ops import casadi_ops, require_casadi
 from .model import ContinuousModel
 
 __all__ = ["SEED_TIE", "VIOLATION_LIMIT", "BOX_MARGIN", "CACHE", "check_model", "check_solver", "initial_state",
-           "nlp", "ipopt", "weights", "default_seed", "LocalSolution", "solve_local", "flat_stages", "FLAT_STAGE"]
+           "nlp", "ipopt", "weights", "default_seed", "LocalSolution", "solve_local", "flat_stages", "flat_escape",
+           "FLAT_STAGE", "FLAT_BRANCHES", "FLAT_STEP"]
 
 #: Two local optima whose simulated costs differ by at most this count as equal; the earlier seed wins.
 SEED_TIE = 1e-10
@@ -232,72 +233,92 @@ def _candidate(model, x0, w, u):
     return (value if np.isfinite(value) and viol <= VIOLATION_LIMIT else np.inf), xs, us, viol, change
 
 
-def flat_stages(model, states, inputs) -> np.ndarray:
-    """The flat stages of a plan (:data:`FLAT_STAGE`): ``k >= 1`` with stage-cost gradient at most
-    ``FLAT_STAGE`` (sup norm).
+def flat_stages(model, states, inputs, periodic: bool = False) -> np.ndarray:
+    """The flat stages of a plan (:data:`FLAT_STAGE`): stage-cost gradient at most ``FLAT_STAGE`` (sup norm).
 
-    ``states`` has ``N + 1`` rows (``x_0`` first; stage 0 is left out, its
-    state is fixed), ``inputs`` ``N``.
+    ``states`` has ``N + 1`` rows (``x_0`` first), ``inputs`` ``N``; stage 0
+    is left out (its state is fixed). With ``periodic=True``, one lap of an
+    orbit: ``p`` states and ``p`` inputs, every stage counts.
     """
     states, inputs = np.asarray(states, dtype=float), np.asarray(inputs, dtype=float)
-    xk, uk = states[1:len(inputs)], inputs[1:]
+    first = 0 if periodic else 1
+    xk, uk = states[first:len(inputs)], inputs[first:]
     if len(xk) == 0:
         return np.zeros(0, dtype=int)
     mapped = _cached(model, ("dl", len(xk)), lambda: _symbolic(model)["dl"].map(len(xk)))
-    g = np.array(mapped(xk.T, uk.T), dtype=float)
-    g = g.reshape(len(xk), model.state_dim + model.input_dim)
+    g = np.array(mapped(xk.T, uk.T), dtype=float).reshape(len(xk), model.state_dim + model.input_dim)
     with np.errstate(invalid="ignore"):
-        return 1 + np.flatnonzero(np.max(np.abs(g), axis=1) <= FLAT_STAGE)
+        return first + np.flatnonzero(np.max(np.abs(g), axis=1) <= FLAT_STAGE)
 
 
-def _flat_escape(model, x0, w, solver, bounds, p, cand, status, statuses):
-    """The plan ``cand`` or a lower one found on either side of its flat stages (:data:`FLAT_STAGE`).
+def flat_escape(model, solver, bounds, p, z, value, flats, position, evaluate):
+    """The least ``(value, *rest)`` of ``evaluate`` over runs on either side of the flat stages ``flats``.
 
-    For each of the first :data:`FLAT_BRANCHES` flat stages ``k`` and each
-    state coordinate ``j`` the stage cost depends on, IPOPT is run from the
-    plan with ``x_j(k)`` moved by ``FLAT_STEP`` (times the box width) to
-    either side, with a bound that keeps it on that side. The answer is
-    feasible for the original problem too; where the new bound is inactive
-    it is a local optimum of it. Where the bound is active, IPOPT is run
-    once more from the answer without it, and the lower of the two is kept
-    (this run tends to return to the flat point: IPOPT's barrier moves a
-    warm start off its bounds). Each answer is simulated and polished like
-    any other.
-    Returns ``(candidate, status)``; the statuses of these runs are appended to ``statuses``.
+    The plan's NLP vector is ``z`` (value ``value``); ``position(k)`` is the
+    row of ``x(k)`` among the NLP's state unknowns. For each of the first
+    :data:`FLAT_BRANCHES` flat stages ``k`` and each state coordinate ``j``
+    the stage cost depends on, IPOPT is run from ``z`` with ``x_j(k)`` moved
+    by ``FLAT_STEP`` (times the box width) to either side, with a bound that
+    keeps it on that side. The answer is feasible for the original problem
+    too; where the new bound is inactive it is a local optimum of it. Where
+    the bound is active, IPOPT is run once more from the answer without it,
+    and the lower of the two is kept (this run tends to return to the flat
+    point: IPOPT's barrier moves a warm start off its bounds).
+    ``evaluate(z, status)`` turns an answer into ``(value, ...)`` (infinite
+    value if infeasible). Returns ``(best or None, IPOPT runs)``: None if no
+    run is lower than ``value`` by more than :data:`SEED_TIE`.
     """
-    if model.convex or not np.isfinite(cand[0]):  # convex: the local optimum is the optimum
-        return cand, status
-    flats = flat_stages(model, cand[1], cand[2])[:FLAT_BRANCHES]
     n = model.state_dim
     lo, hi = model.state_lo, model.state_hi
-    best = (cand, status)
-    for k in flats:
+    best, runs = None, 0
+    for k in flats[:FLAT_BRANCHES]:
         for j in _symbolic(model)["cost_states"]:
+            i = position(k) * n + j
             for side in (-1.0, 1.0):
-                target = cand[1][k, j] + side * FLAT_STEP * (hi[j] - lo[j])
+                target = z[i] + side * FLAT_STEP * (hi[j] - lo[j])
                 if not lo[j] < target < hi[j]:
                     continue
                 held = {key: np.array(v, dtype=float) for key, v in bounds.items()}
-                held["ubx" if side < 0 else "lbx"][(k - 1) * n + j] = target
-                xs = cand[1][1:].copy()
-                xs[k - 1, j] = target
-                z, st = ipopt(solver, held, np.concatenate([xs.ravel(), cand[2].ravel()]), p)
-                statuses.append(st)
-                runs = [(_candidate(model, x0, w, z[len(w) * n:].reshape(len(w), model.input_dim)), st)]
-                if abs(z[(k - 1) * n + j] - target) <= 1e-9 * max(1.0, abs(target)):  # held by the new bound:
-                    runs.append(_seed_run(model, x0, w, solver, bounds, z, p))  # let go (the lower one is kept)
-                    statuses.append(runs[-1][1])
-                for other, other_status in runs:
-                    if other[0] < best[0][0] - SEED_TIE:
-                        best = (other, other_status)
-    return best
+                held["ubx" if side < 0 else "lbx"][i] = target
+                z0 = np.array(z, dtype=float)
+                z0[i] = target
+                found = [ipopt(solver, held, z0, p)]
+                if abs(found[0][0][i] - target) <= 1e-9 * max(1.0, abs(target)):  # held by the new bound: let go
+                    found.append(ipopt(solver, bounds, found[0][0], p))
+                runs += len(found)
+                for zz, st in found:
+                    other = evaluate(zz, st)
+                    if other[0] < (value if best is None else best[0]) - SEED_TIE:
+                        best = other
+    return best, runs
 
 
-def _seed_run(model, x0, w, solver, bounds, z0, p):
-    """``(candidate, IPOPT status)`` of one seed: the IPOPT plan simulated and polished (:func:`_candidate`),
-    or its near-bound inputs put on the bounds (:func:`_snap`) where that is lower and no less feasible."""
+def _flat_escape(model, x0, w, solver, bounds, p, cand, status, escapes):
+    """The open-loop plan ``cand`` or a lower one from :func:`flat_escape`; ``(candidate, status)``.
+
+    Each answer is simulated and polished like any seed's (:func:`_candidate`);
+    the number of IPOPT runs is appended to ``escapes``.
+    """
+    if model.convex or not np.isfinite(cand[0]):  # convex: the local optimum is the optimum
+        return cand, status
+    flats = flat_stages(model, cand[1], cand[2])
+    if not flats.size:
+        return cand, status
+    z = np.concatenate([cand[1][1:].ravel(), cand[2].ravel()])
+
+    def evaluate(zz, st):
+        c = _plan_candidate(model, x0, w, zz)
+        return c[0], c, st
+
+    best, runs = flat_escape(model, solver, bounds, p, z, cand[0], flats, lambda k: k - 1, evaluate)
+    escapes.append(runs)
+    return (cand, status) if best is None else best[1:]
+
+
+def _plan_candidate(model, x0, w, z):
+    """The open-loop NLP answer ``z`` simulated and polished (:func:`_candidate`), or with its near-bound
+    inputs put on the bounds (:func:`_snap`) where that is lower and no less feasible."""
     N = len(w)
-    z, status = ipopt(solver, bounds, z0, p)
     u = z[N * model.state_dim:].reshape(N, model.input_dim)
     cand = _candidate(model, x0, w, u)
     snapped = _snap(model, u)
@@ -305,7 +326,13 @@ def _seed_run(model, x0, w, solver, bounds, z0, p):
         other = _candidate(model, x0, w, snapped)
         if other[0] < cand[0] and other[3] <= cand[3]:
             cand = other
-    return cand, status
+    return cand
+
+
+def _seed_run(model, x0, w, solver, bounds, z0, p):
+    """``(candidate, IPOPT status)`` of one seed (:func:`_plan_candidate` of IPOPT's answer from ``z0``)."""
+    z, status = ipopt(solver, bounds, z0, p)
+    return _plan_candidate(model, x0, w, z), status
 
 
 class LocalSolution(NamedTuple):
@@ -362,4 +389,4 @@ def solve_local(model, x0, N, w, seeds, tol, max_iter) -> LocalSolution:
     best = (*_flat_escape(model, x0, w, solver, bounds, p, best[0], best[1], escapes), best[2])
     (value, xs, us, viol, change), status, i = best
     return LocalSolution(value=value, states=xs, inputs=us, violation=viol, projection=change, status=status, seed=i,
-                         solved=len(statuses), escapes=len(escapes))
+                         solved=len(statuses), escapes=sum(escapes))

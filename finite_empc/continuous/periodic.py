@@ -23,7 +23,7 @@ from .._args import check_horizon
 from ..errors import InfeasibleError
 from ..orbits import optimal_orbit
 from ._bnb import search
-from ._nlp import SEED_TIE, VIOLATION_LIMIT, check_model, check_solver, ipopt, nlp
+from ._nlp import SEED_TIE, VIOLATION_LIMIT, check_model, check_solver, flat_escape, flat_stages, ipopt, nlp
 from ._seeds import check_grid, orbit_lap
 from .certify import check_limits, round_down, round_up
 from .model import ContinuousModel
@@ -198,24 +198,36 @@ def optimal_periodic_orbit(model: ContinuousModel, period: int, *, solver: str =
     elif orbit is not None:
         raise ValueError("orbit: a grid orbit needs its grid (pass grid=)")
     problem, bounds = nlp(model, p, True, tol, max_iter)
-    best, statuses = None, []
-    for i, states, inputs in _orbit_seeds(model, p, seeds):
-        # the unknowns are vec(X), vec(U): x_0, x_1, ... (a row-major ravel of the (p, n) lap)
-        z0 = np.concatenate([np.clip(states, model.state_lo, model.state_hi).ravel(), inputs.ravel()])
-        z, status = ipopt(problem, bounds, z0, [])
-        statuses.append(status)
+
+    def lap(z, status):
+        """``(mean, xs, us, violation, status)`` of an IPOPT answer; the mean is infinite if infeasible."""
         xs = np.clip(z[:p * n].reshape(p, n), model.state_lo, model.state_hi)
         us = model.clip_input(z[p * n:].reshape(p, m))
         defect = float(np.max(np.abs(np.roll(xs, -1, axis=0) - model.step(xs, us))))
         viol = max(defect, model.trajectory_violation(xs, us))
         with np.errstate(all="ignore"):
             mean = float(np.mean(model.stage_cost(xs, us)))
-        if np.isfinite(mean) and viol <= VIOLATION_LIMIT and (best is None or mean < best[0] - SEED_TIE):
-            best = (mean, xs, us, viol, status, i)
+        return (mean if np.isfinite(mean) and viol <= VIOLATION_LIMIT else np.inf), xs, us, viol, status
+
+    best, statuses = None, []
+    for i, states, inputs in _orbit_seeds(model, p, seeds):
+        # the unknowns are vec(X), vec(U): x_0, x_1, ... (a row-major ravel of the (p, n) lap)
+        z0 = np.concatenate([np.clip(states, model.state_lo, model.state_hi).ravel(), inputs.ravel()])
+        z, status = ipopt(problem, bounds, z0, [])
+        statuses.append(status)
+        found = lap(z, status)
+        if np.isfinite(found[0]) and (best is None or found[0] < best[0][0] - SEED_TIE):
+            best = (found, z, i)
     if best is None:
         raise InfeasibleError(f"no seed gave a {p}-periodic orbit within {VIOLATION_LIMIT} of the constraints "
                               f"(model {model.name}); IPOPT: {sorted(set(statuses))}")
-    mean, xs, us, viol, status, i = best
+    found, z, i = best
+    if not model.convex:  # IPOPT may have stopped at a flat point of the cost (FLAT_STAGE): look to both sides
+        flats = flat_stages(model, found[1], found[2], periodic=True)
+        if flats.size:
+            lower, _ = flat_escape(model, problem, bounds, [], z, found[0], flats, lambda k: k, lap)
+            found = found if lower is None else lower
+    mean, xs, us, viol, status = found
     q = next(q for q in range(1, p + 1) if p % q == 0 and np.allclose(np.roll(xs, -q, axis=0), xs, rtol=0, atol=1e-7))
     return PeriodicOrbit(l_star=mean, states=xs, inputs=us, period=p, minimal_period=q, max_violation=viol,
                          solver="ipopt", solver_status=status, tolerance=tol, seed=i)

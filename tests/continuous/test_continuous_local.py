@@ -315,3 +315,14 @@ def test_flat_stages():
     states, inputs = np.array([[0.2], [0.0], [1e-5], [0.5]]), np.array([[0.0], [1e-5], [0.5]])
     assert flat_stages(m, states, inputs).tolist() == [1, 2]  # gradients 0 and 3e-10; stage 0 is fixed
     assert flat_stages(m, np.array([[0.0], [0.5], [1e-3], [0.5]]), inputs).tolist() == []  # gradient 3e-6 at k = 2
+
+
+@pytest.mark.parametrize("branches", [2, 0])
+def test_flat_stage_escape_of_an_orbit(monkeypatch, branches):
+    """The 1-periodic orbit x = u of the cube model: from x = 0.3 IPOPT stops at the flat point 0 (mean cost 0);
+    the escape finds x = -1 (mean cost -1). With no flat stage looked at (branches 0) it stays at 0."""
+    import finite_empc.continuous._nlp as nlp
+
+    monkeypatch.setattr(nlp, "FLAT_BRANCHES", branches)
+    orbit = optimal_periodic_orbit(_cube_model(), 1, seeds=[(np.array([[0.3]]), np.array([[0.3]]))])
+    assert orbit.l_star == pytest.approx(-1.0 if branches else 0.0, abs=1e-6)
