@@ -326,3 +326,25 @@ def test_flat_stage_escape_of_an_orbit(monkeypatch, branches):
     monkeypatch.setattr(nlp, "FLAT_BRANCHES", branches)
     orbit = optimal_periodic_orbit(_cube_model(), 1, seeds=[(np.array([[0.3]]), np.array([[0.3]]))])
     assert orbit.l_star == pytest.approx(-1.0 if branches else 0.0, abs=1e-6)
+
+
+#: The 0.02 grid's optimal LDE open loop of horizon 20 from x0^1 (its inputs, to 6 digits): from this seed
+#: IPOPT alone stops with x_1(7) = 3e-6 at -0.984658673482, 3.59e-5 above the plan the escape finds.
+_N20_SEED = [[-0.091354, -0.089744], [0.091397, -0.089769], [0.1, 0.09995], [0.099956, 0.099975],
+             [-0.091878, 0.09531], [-0.1, 0.090621], [-0.090393, 0.085074], [-0.034935, 0.088151],
+             [0.098646, 0.097555], [0.097205, 0.09995], [-0.093275, 0.09768], [-0.089101, 0.079578], [0.1, 0.1],
+             [-0.1, 0.1], [-0.0, 0.1], [0.1, 0.1], [-0.1, 0.1], [0.0, 0.1], [0.094183, 0.099354], [-0.092158, 0.075475]]
+
+
+@pytest.mark.parametrize("branches", [2, 0])
+def test_oscillator_lde_20_leaves_the_flat_point(osc, monkeypatch, branches):
+    import finite_empc.continuous._nlp as nlp
+
+    monkeypatch.setattr(nlp, "FLAT_BRANCHES", branches)
+    plan = solve_ocp(osc, "x0^1", 20, "linear", seeds=[np.array(_N20_SEED)])
+    if branches:
+        assert plan.value == pytest.approx(-0.984694573537, abs=1e-9)  # SLSQP's plan: x_1(7) = -0.0385
+        assert plan.states[7, 0] == pytest.approx(-0.0385, abs=1e-3)
+    else:
+        assert plan.value == pytest.approx(-0.984658673482, abs=1e-9)
+        assert abs(plan.states[7, 0]) < 1e-4
