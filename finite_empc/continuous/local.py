@@ -21,9 +21,11 @@ and solved by IPOPT with exact first and second derivatives (see
 which seed won. Newton steps are drawn to the flat points of a cubic cost,
 where a plan can be stationary without being a minimum (the oscillator's
 ``x_1(k) = 0``); from a plan with such a *flat stage* IPOPT is run again on
-both sides of it, and a lower plan found there wins (:data:`~finite_empc.continuous._nlp.FLAT_STAGE`). Nothing here is certified globally; for Example 'Economic
-growth' the problem is convex (see :func:`~finite_empc.continuous.examples.growth_model`),
-so there a local optimum is the optimum.
+both sides of it, and a lower plan found there wins
+(:data:`~finite_empc.continuous._nlp.FLAT_STAGE`). Nothing here is
+certified globally; for Example 'Economic growth' the problem is convex
+(see :func:`~finite_empc.continuous.examples.growth_model`), so there a
+local optimum is the optimum.
 
 **Polish.** IPOPT's iterate satisfies the dynamics only to its tolerance
 ``tol`` (the NLP's state box is shrunk by ``tol``, relative, to make room for
