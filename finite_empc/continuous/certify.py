@@ -161,6 +161,11 @@ def exact_plan(model, x0, u, weights):
                           f"and no projection within margin {PROJECTION_MARGINS[-1]:g} is feasible")
 
 
+#: A complete certified search whose exact gap ends just above the tolerance runs once more with the
+#: tolerance divided by this (in :func:`solve_global`; 1 would repeat the same search).
+RETRY = 4
+
+
 def check_limits(time_limit, gap_abs, gap_rel) -> None:
     """Raise a ValueError naming a time limit that is not a finite number > 0 or a negative gap tolerance."""
     if not (isinstance(time_limit, (int, float)) and time_limit > 0 and math.isfinite(time_limit)):
@@ -193,6 +198,19 @@ def solve_global(model, x, N, discount, entries, *, tol, max_iter, gap_abs=TOL, 
 
     found = search(model, x, w, wx, incumbents=incumbents, polish=polish, tol_abs=gap_abs, tol_rel=gap_rel,
                    time_limit=time_limit, max_nodes=max_nodes)
+    if found.inputs is not None and found.complete and found.elapsed < time_limit:
+        # the search closes nodes within half the tolerance of its best plan in floats; the exact plan (projected
+        # into X) can cost more and the proven bound be lower, leaving the gap just above the tolerance
+        # (measured: 1.05e-9 at LDE N = 13, the projection of 4e-11 costing 6e-10): search once more, from the
+        # exact plan, with a quarter of the tolerance in the time left
+        inputs, value, _ = exact_plan(model, x, found.inputs, wx)
+        if value - found.bound > max(Fraction(gap_abs), Fraction(gap_rel) * abs(value)):
+            again = search(model, x, w, wx, incumbents=[(inputs, found.found_by)], polish=polish,
+                           tol_abs=gap_abs / RETRY, tol_rel=gap_rel / RETRY, time_limit=time_limit - found.elapsed,
+                           max_nodes=max(1, max_nodes - found.nodes))
+            if again.inputs is not None and again.bound > found.bound:
+                found = again._replace(nodes=found.nodes + again.nodes, lp_solves=found.lp_solves + again.lp_solves,
+                                       elapsed=found.elapsed + again.elapsed)
     if found.inputs is None:
         s = model.structure
         most = sum(wx) * Fraction(s.scale) * max(abs(Fraction(float(v))) for v in

@@ -310,3 +310,28 @@ def test_a_tie_inside_the_repeated_cycle_forks_at_every_lap(osc, monkeypatch):
     first_moves = sorted({int(np.flatnonzero(np.abs(b.inputs - cl.inputs).max(axis=1) > 0)[0]) for b in cl.branches})
     assert first_moves == [0, 1, 2, 3, 4]  # a branch leaves at every lap, not only at the one solved step
     assert cl.tie_tree_complete
+
+
+def test_a_proof_just_above_the_tolerance_is_searched_again(osc, monkeypatch):
+    """The first proof comes out 3e-9 weaker than it is (as dual tolerances and the projection of the plan
+    into X can make it): the certified solve searches once more with a quarter of the tolerance and the
+    plan is certified. If every proof is that weak, it gives up after one retry, not certified."""
+    import finite_empc.continuous._bnb as bnb
+
+    calls = []
+    real = bnb.check_certificate
+
+    def weak(always):
+        def check(cert):
+            calls.append(1)
+            proven = real(cert)
+            return proven - Fraction(3, 10 ** 9) if always or len(calls) == 1 else proven
+        return check
+
+    monkeypatch.setattr(bnb, "check_certificate", weak(False))
+    plan = solve_ocp(osc, "x0^1", 4, "linear", solver="global")
+    assert len(calls) == 2 and plan.certified and plan.gap <= 1e-9
+    calls.clear()
+    monkeypatch.setattr(bnb, "check_certificate", weak(True))
+    plan = solve_ocp(osc, "x0^1", 4, "linear", solver="global")
+    assert len(calls) == 2 and not plan.certified and 3e-9 <= plan.gap < 4e-9
