@@ -293,17 +293,16 @@ def flat_escape(model, solver, bounds, p, z, value, flats, position, evaluate):
     return best, runs
 
 
-def _flat_escape(model, x0, w, solver, bounds, p, cand, status, escapes):
-    """The open-loop plan ``cand`` or a lower one from :func:`flat_escape`; ``(candidate, status)``.
+def _flat_escape(model, x0, w, solver, bounds, p, cand, status):
+    """The open-loop plan ``cand`` or a lower one from :func:`flat_escape`: ``(candidate, status, IPOPT runs)``.
 
-    Each answer is simulated and polished like any seed's (:func:`_candidate`);
-    the number of IPOPT runs is appended to ``escapes``.
+    Each answer is simulated and polished like any seed's (:func:`_plan_candidate`).
     """
     if model.convex or not np.isfinite(cand[0]):  # convex: the local optimum is the optimum
-        return cand, status
+        return cand, status, 0
     flats = flat_stages(model, cand[1], cand[2])
     if not flats.size:
-        return cand, status
+        return cand, status, 0
     z = np.concatenate([cand[1][1:].ravel(), cand[2].ravel()])
 
     def evaluate(zz, st):
@@ -311,8 +310,7 @@ def _flat_escape(model, x0, w, solver, bounds, p, cand, status, escapes):
         return c[0], c, st
 
     best, runs = flat_escape(model, solver, bounds, p, z, cand[0], flats, lambda k: k - 1, evaluate)
-    escapes.append(runs)
-    return (cand, status) if best is None else best[1:]
+    return (cand, status, runs) if best is None else (best[1], best[2], runs)
 
 
 def _plan_candidate(model, x0, w, z):
@@ -372,7 +370,7 @@ def solve_local(model, x0, N, w, seeds, tol, max_iter) -> LocalSolution:
     if all(p is None for p in pairs):
         pairs += [_seed_pair(model, x0, N, s, "default seed", True) for s in default_seed(model, N)]
     p = np.concatenate([x0, w])
-    best, statuses, escapes = None, [], []
+    best, statuses = None, []
     for i, pair in enumerate(pairs):
         if pair is None:
             continue
@@ -386,7 +384,6 @@ def solve_local(model, x0, N, w, seeds, tol, max_iter) -> LocalSolution:
         raise InfeasibleError(f"no seed gave a solution within {VIOLATION_LIMIT} of the constraints from "
                               f"x0={x0.tolist()} (horizon {N}, model {model.name}); IPOPT: {sorted(set(statuses))}")
     # Newton may have stopped the winner at a flat point (FLAT_STAGE): look to both sides of its flat stages
-    best = (*_flat_escape(model, x0, w, solver, bounds, p, best[0], best[1], escapes), best[2])
-    (value, xs, us, viol, change), status, i = best
-    return LocalSolution(value=value, states=xs, inputs=us, violation=viol, projection=change, status=status, seed=i,
-                         solved=len(statuses), escapes=sum(escapes))
+    (value, xs, us, viol, change), status, escapes = _flat_escape(model, x0, w, solver, bounds, p, best[0], best[1])
+    return LocalSolution(value=value, states=xs, inputs=us, violation=viol, projection=change, status=status,
+                         seed=best[2], solved=len(statuses), escapes=escapes)
