@@ -47,7 +47,8 @@
     first solve of the 1-step schemes and at every solve of p*-step MPC), each
     solved by ``refine_closed_loop`` (SLSQP) and by ``closed_loop(...,
     grid=s, shift=False)`` (IPOPT, the same seeds in the same order), both on
-    ``--jobs`` forked processes, one after the other in the same run. Reports
+    ``--jobs`` forked processes, taking turns in ``--rounds`` (default 4) interleaved shares of the loops
+    in the same run (the machine's speed drifts by up to 60% within an hour here). Reports
     the wall-clock ratio, the CPU time of the loops (less sensitive to other
     load on the machine), per loop the two ``J^tr`` (T = 25..30 against the
     refined ``l*``), the largest state and stage-cost differences, and the
@@ -295,8 +296,12 @@ def _pool_run(fn, tasks, jobs, label):
     return out, time.perf_counter() - t
 
 
-def _compare(label, slsqp, ipopt, setups, q, l_star, recorded):
-    """Per loop: the two J^tr, the largest state and stage-cost differences, the MPC values from the same state."""
+def _compare(label, slsqp, ipopt, setups, q, l_star, recorded, resolve=None):
+    """Per loop: the two J^tr, the largest state and stage-cost differences, the MPC values from the same state.
+
+    ``resolve(key, N, t, x)``: IPOPT's MPC value from SLSQP's state ``x`` itself, with the loop's seeds; at
+    each step where IPOPT's value is higher, it says whether that is the (up to 1e-9) state difference.
+    """
     def jtr(costs):
         return sum(float(np.sum(costs[:T])) - T * l_star for T in range(25, 31)) / 6
 
@@ -316,7 +321,9 @@ def _compare(label, slsqp, ipopt, setups, q, l_star, recorded):
             dv = [b[4][k] - a[4][k] for k in same] if recorded and len(a[4]) == len(b[4]) else []
             steps += len(dv)
             if dv and max(dv) > 1e-9:
-                worse.append((key, N, max(dv), [same[k] * apply for k, v in enumerate(dv) if v > 1e-9]))
+                ts = [same[k] * apply for k, v in enumerate(dv) if v > 1e-9]
+                again = ([resolve(key, N, t, a[2][t]) - a[4][t // apply] for t in ts] if resolve is not None else [])
+                worse.append((key, N, max(dv), ts, max(again, default=None)))
             lower += [(key, N, v) for v in dv if v < -1e-9]
             value = f"{max(dv):+.1e} at worst, {len(dv)}/{len(b[4])} steps" if dv else "-"
             print(f"{key:>12} {N:3d} {jtr(a[3]):15.10f} {jtr(b[3]):15.10f} {d:+10.1e} {dx.max():9.1e} {dl.max():+9.1e} "
@@ -329,13 +336,39 @@ def _compare(label, slsqp, ipopt, setups, q, l_star, recorded):
         print(f"{label}: of {steps} MPC solves from the same state (to 1e-9) as refine's, IPOPT's local optimum is "
               f"lower by more than 1e-9 at {len(lower)} (in {len({(k, N) for k, N, _ in lower})} loops; down to "
               f"{min((v for *_, v in lower), default=0.0):.1e}) and higher by more than 1e-9 in {len(worse)} loops"
-              + (": " + "; ".join(f"{k} N = {N}: {v:+.1e} at t = {ts}" for k, N, v, ts in worse) if worse else ""))
+              + (": " + "; ".join(f"{k} N = {N}: {v:+.1e} at t = {ts}" + ("" if r is None else
+                                    f" (from SLSQP's exact state: {r:+.1e})") for k, N, v, ts, r in worse)
+                 if worse else ""))
+        if resolve is not None and worse:
+            still = [(k, N, r) for k, N, _, _, r in worse if r is not None and r > 1e-9]
+            print(f"{label}: re-solved from SLSQP's exact states, IPOPT is higher by more than 1e-9 in {len(still)} "
+                  "of these loops" + (": " + "; ".join(f"{k} N = {N}: {r:+.1e}" for k, N, r in still) if still else
+                                      " (the rest was the state difference of up to 1e-9)"))
 
 
-def paper_loops(spacing: float, jobs: int, shift: bool, schemes=None):
+def _resolver(s, m, sols, setups, shifted):
+    """``resolve(key, N, t, x)`` for :func:`_compare`: IPOPT's MPC value from ``x`` with the loop's grid seeds
+    at step ``t`` (None for the loops that also had the shifted previous plan, which is not reproduced)."""
+    from finite_empc.continuous import grid_seeds, solve_ocp
+    from finite_empc.paper import REFINE_HORIZONS, REFINE_SPREAD
+
+    if shifted:
+        return None
+
+    def resolve(key, N, t, x):
+        disc, apply, spread_steps = setups[key]
+        seeds = grid_seeds(s, sols[disc], N, spread=REFINE_SPREAD, horizons=REFINE_HORIZONS,
+                           spread_steps=spread_steps, apply=apply)
+        return solve_ocp(m, x, N, disc, seeds=seeds(t, x)).value
+    return resolve
+
+
+def paper_loops(spacing: float, jobs: int, shift: bool, schemes=None, rounds: int = 4):
     """The paper run's refined oscillator loops (``finite_empc.paper``), SLSQP (refine) and IPOPT, same seeds.
 
-    With ``shift``, IPOPT runs a second time with the shifted previous plan as a further seed.
+    With ``shift``, IPOPT runs a second time with the shifted previous plan as a further seed. The loops are
+    split into ``rounds`` shares (every ``rounds``-th loop, longest first); the solvers take turns, share by
+    share, and each one's wall and CPU times are the sums over its shares.
     """
     from finite_empc.continuous.refine import refine_orbit
     from finite_empc.dp import solve
@@ -362,22 +395,29 @@ def paper_loops(spacing: float, jobs: int, shift: bool, schemes=None):
     _WORK.update(s=s, m=m, x1=x1, sols=sols, ref=ref, setups=setups, steps=REFINE_STEPS, spread=REFINE_SPREAD,
                  horizons=REFINE_HORIZONS, shift=False)
     runs = {}
+    solvers = (("refine (SLSQP)", _refine_loop, False), ("IPOPT", _ipopt_loop, False),
+               ("IPOPT + shifted seed", _ipopt_loop, True))[:3 if shift else 2]
     try:
-        for label, fn, shifted in (("refine (SLSQP)", _refine_loop, False), ("IPOPT", _ipopt_loop, False),
-                                   ("IPOPT + shifted seed", _ipopt_loop, True))[:3 if shift else 2]:
-            _WORK["shift"] = shifted
-            load = os.getloadavg()[0]
-            out, wall = _pool_run(fn, tasks, jobs, label)
-            runs[label] = (out, wall, sum(r[7] for r in out.values()), sum(r[5] for r in out.values()), load)
+        # interleaved: each solver runs a share of the loops in turn, so that a drift of the machine's speed
+        # (measured here at up to 60% within an hour) falls on all of them alike
+        for r in range(rounds):
+            for label, fn, shifted in solvers:
+                _WORK["shift"] = shifted
+                load = os.getloadavg()[0]
+                out, wall = _pool_run(fn, tasks[r::rounds], jobs, f"{label}, round {r + 1}/{rounds}")
+                old = runs.get(label, ({}, 0.0, 0.0, 0, []))
+                runs[label] = ({**old[0], **out}, old[1] + wall, old[2] + sum(x[7] for x in out.values()),
+                               old[3] + sum(x[5] for x in out.values()), old[4] + [load])
     finally:
         _WORK.clear()
     base = runs["refine (SLSQP)"]
     for label, (out, wall, cpu, solves, load) in runs.items():
         print(f"{label:>22}: wall {wall:6.1f} s ({base[1] / wall:.2f}x refine's), CPU of the loops {cpu:6.1f} s "
-              f"({base[2] / cpu:.2f}x), {solves} local solves; load average {load:.1f} at the start "
-              f"({os.cpu_count()} cores)", flush=True)
+              f"({base[2] / cpu:.2f}x), {solves} local solves in {rounds} interleaved rounds; load average "
+              f"{', '.join(f'{v:.1f}' for v in load)} at their starts ({os.cpu_count()} cores)", flush=True)
     for label in list(runs)[1:]:
-        _compare(label, base[0], runs[label][0], setups, q, ref.l_star, recorded)
+        _compare(label, base[0], runs[label][0], setups, q, ref.l_star, recorded,
+                 resolve=_resolver(s, m, sols, setups, label != "IPOPT"))
     return runs
 
 
@@ -393,13 +433,14 @@ def main(argv=None):
     ap.add_argument("--skip-paper", action="store_true", help="skip part (c), the paper run's 143 loops")
     ap.add_argument("--jobs", type=int, default=2, help="processes per solver in part (c)")
     ap.add_argument("--shift", action="store_true", help="part (c): IPOPT also seeded with the shifted plan")
+    ap.add_argument("--rounds", type=int, default=4, help="part (c): interleaved rounds of the solvers")
     args = ap.parse_args(argv)
     if not args.skip_growth:
         growth(args.max_n, args.tol)
     if not args.skip_oscillator:
         oscillator(args.horizons, args.steps, args.spacing)
     if not args.skip_paper:
-        paper_loops(args.spacing, args.jobs, args.shift)
+        paper_loops(args.spacing, args.jobs, args.shift, rounds=args.rounds)
 
 
 if __name__ == "__main__":

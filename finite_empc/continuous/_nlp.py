@@ -9,9 +9,10 @@ One home for what :mod:`~finite_empc.continuous.local` (open loops),
 * the CasADi functions of a model and the IPOPT solvers of its NLPs, built
   once per ``(model, horizon)`` and cached per model object (:func:`nlp`);
 * the horizon-``N`` open-loop solve from a list of seeds, with the numpy
-  simulation and polish of the winner (:func:`solve_local`), and the
+  simulation and polish of the winner (:func:`solve_local`), the
   escape from a plan whose Newton answer stopped at a flat stage
-  (:data:`FLAT_STAGE`).
+  (:data:`FLAT_STAGE`), and the tail check of Lemma 'Dynamic programming
+  principle' (:func:`_tail_check`).
 
 The NLPs are multiple-shooting problems: unknowns ``x_1..x_N`` and
 ``u_0..u_{N-1}`` (or one lap ``x_0..x_{p-1}``, ``u_0..u_{p-1}`` of an orbit),
@@ -35,7 +36,7 @@ from .model import ContinuousModel
 
 __all__ = ["SEED_TIE", "VIOLATION_LIMIT", "BOX_MARGIN", "CACHE", "check_model", "check_solver", "initial_state",
            "nlp", "ipopt", "weights", "default_seed", "LocalSolution", "solve_local", "flat_stages", "flat_escape",
-           "FLAT_STAGE", "FLAT_BRANCHES", "FLAT_STEP"]
+           "FLAT_STAGE", "FLAT_BRANCHES", "FLAT_STEP", "TAIL_LENGTHS", "WARM_OPTIONS", "tail_lengths"]
 
 #: Two local optima whose simulated costs differ by at most this count as equal; the earlier seed wins.
 SEED_TIE = 1e-10
@@ -54,6 +55,11 @@ FLAT_STAGE = 1e-8
 FLAT_BRANCHES = 2
 #: How far to each side of a flat stage ``x_j(k)`` the escape starts, relative to the width of the state box.
 FLAT_STEP = 1e-3
+#: The tail check (:func:`_tail_check`) re-solves the last ``k`` stages of the winner for each of these
+#: ``k < N``; ``()`` switches it off. A turnpike plan leaves the orbit in its last few stages (the
+#: oscillator's undiscounted plans in their last 5), so one tail of 8 stages covers that end: on the paper
+#: run's loops, tails of 5 to 8 stages find the lower end where IPOPT missed it, tails of 2 to 4 do not.
+TAIL_LENGTHS = (8,)
 #: Per model object: its CasADi functions and IPOPT solvers (dropped with the model), one set per thread: a
 #: CasADi solver must not run in two threads at once (it crashes), so threads of one process never share one.
 CACHE: weakref.WeakKeyDictionary[ContinuousModel, dict] = weakref.WeakKeyDictionary()
@@ -115,14 +121,23 @@ def _symbolic(model):
     return _cached(model, "symbolic", build)
 
 
-def _ipopt_options(tol: float, max_iter: int) -> dict:
-    return dict(expand=True, print_time=False, error_on_fail=False,
-                ipopt=dict(print_level=0, sb="yes", tol=tol, constr_viol_tol=tol, acceptable_tol=max(tol, 1e-9),
-                           max_iter=max_iter, bound_relax_factor=0.0, mu_strategy="adaptive"))
+#: IPOPT options of a *warm* solve (:func:`nlp` with ``warm=True``): a start that is already a good plan stays
+#: in its basin (a small barrier parameter, no push away from the bounds) instead of being moved inside the
+#: box first.
+WARM_OPTIONS = dict(mu_strategy="monotone", mu_init=1e-9, bound_push=1e-12, bound_frac=1e-12)
 
 
-def nlp(model, N: int, periodic: bool, tol: float, max_iter: int):
-    """The cached IPOPT solver of the horizon-``N`` problem (or the ``N``-periodic orbit) and its bounds."""
+def _ipopt_options(tol: float, max_iter: int, warm: bool = False) -> dict:
+    options = dict(print_level=0, sb="yes", tol=tol, constr_viol_tol=tol, acceptable_tol=max(tol, 1e-9),
+                   max_iter=max_iter, bound_relax_factor=0.0, mu_strategy="adaptive")
+    return dict(expand=True, print_time=False, error_on_fail=False, ipopt={**options, **(WARM_OPTIONS if warm else {})})
+
+
+def nlp(model, N: int, periodic: bool, tol: float, max_iter: int, warm: bool = False):
+    """The cached IPOPT solver of the horizon-``N`` problem (or the ``N``-periodic orbit) and its bounds.
+
+    ``warm=True``: the solver with :data:`WARM_OPTIONS`, for starts that are already good plans.
+    """
     def build():
         ca = require_casadi()
         sym = _symbolic(model)
@@ -140,7 +155,7 @@ def nlp(model, N: int, periodic: bool, tol: float, max_iter: int):
         problem = dict(x=ca.vertcat(ca.vec(X), ca.vec(U)), p=P, f=ca.mtimes(sym["l"].map(N)(Xk, U), w),
                        g=ca.vertcat(*g))
         solver = ca.nlpsol(f"{model.name}_{'orbit' if periodic else 'ocp'}_{N}", "ipopt", problem,
-                           _ipopt_options(tol, max_iter))
+                           _ipopt_options(tol, max_iter, warm))
         ng_a = N if sym["a"] is not None else 0
         # open loops: the state box shrunk by tol (relative), so that IPOPT's dynamics defects (<= tol) leave the
         # simulation inside X; orbits keep the box (their defects are reported, not simulated away)
@@ -151,7 +166,7 @@ def nlp(model, N: int, periodic: bool, tol: float, max_iter: int):
                       ubx=np.concatenate([np.tile(hi - shrink, N), np.tile(model.input_hi, N)]),
                       lbg=np.zeros(n * N + ng_a), ubg=np.concatenate([np.zeros(n * N), np.full(ng_a, np.inf)]))
         return solver, bounds
-    return _cached(model, ("orbit" if periodic else "ocp", N, float(tol), int(max_iter)), build)
+    return _cached(model, ("orbit" if periodic else "ocp", N, float(tol), int(max_iter), bool(warm)), build)
 
 
 def ipopt(solver, bounds, z0, p):
@@ -313,6 +328,59 @@ def _flat_escape(model, x0, w, solver, bounds, p, cand, status):
     return (cand, status, runs) if best is None else (best[1], best[2], runs)
 
 
+def tail_lengths(N: int) -> list:
+    """The tail lengths ``k < N`` of :data:`TAIL_LENGTHS` that :func:`_tail_check` re-solves at horizon ``N``."""
+    return [k for k in TAIL_LENGTHS if k < N]
+
+
+def _tail_check(model, x0, w, p, cand, status, tol, max_iter):
+    """The plan ``cand`` or a lower one whose tail was re-solved: ``(candidate, status, IPOPT runs)``.
+
+    Lemma 'Dynamic programming principle' (eq. (dpp)): the last ``k`` inputs
+    of an optimal plan are optimal for the horizon-``k`` problem from
+    ``x(N - k)`` with the weights ``w(N - k..N - 1)`` (for ``beta_N`` these
+    are ``(k/N) beta_k``: the same minimisers). A local optimum of the whole
+    problem need not be one of its tail problems: on the oscillator, IPOPT
+    ends undiscounted plans with ``x_1 = -0.0071`` two steps after the
+    periodic part, while the tail problem solved from that same tail, a
+    smaller NLP whose barrier path differs, finds the end ``x_1 = -0.0186``
+    that is 1.8e-6 lower for the whole plan. For each ``k`` of
+    :func:`tail_lengths`, IPOPT solves the tail problem seeded with the
+    plan's own tail; a lower tail (by more than :data:`SEED_TIE`) is spliced
+    in and the whole problem is solved once more from the splice with the
+    warm solver (:data:`WARM_OPTIONS`; the default barrier start would move
+    the splice back into the old basin), so that the head adapts to the new
+    end; the lowest simulated plan is kept and the next ``k`` starts from
+    it. ``p`` holds the whole problem's parameters. Skipped for convex models.
+    """
+    if model.convex or not np.isfinite(cand[0]):
+        return cand, status, 0
+    N, runs = len(w), 0
+    for k in tail_lengths(N):
+        wt = np.asarray(w[N - k:], dtype=float)
+        if not np.any(wt > 0):
+            continue
+        xs, us = cand[1], cand[2]
+        start = xs[N - k]
+        with np.errstate(all="ignore"):
+            old = float(np.dot(wt, model.stage_cost(xs[N - k:-1], us[N - k:])))
+        tail_solver, tail_bounds = nlp(model, k, False, tol, max_iter)
+        z0 = np.concatenate([np.clip(xs[N - k + 1:], model.state_lo, model.state_hi).ravel(), us[N - k:].ravel()])
+        z, _ = ipopt(tail_solver, tail_bounds, z0, np.concatenate([start, wt]))
+        runs += 1
+        tail = _plan_candidate(model, start, wt, z)
+        if not tail[0] < old - SEED_TIE:
+            continue
+        spliced = _candidate(model, x0, w, np.vstack([us[:N - k], tail[2]]))
+        zs = np.concatenate([np.clip(spliced[1][1:], model.state_lo, model.state_hi).ravel(), spliced[2].ravel()])
+        again, st = _seed_run(model, x0, w, *nlp(model, N, False, tol, max_iter, warm=True), zs, p)
+        runs += 1
+        for c, s in ((spliced, status), (again, st)):
+            if c[0] < cand[0] - SEED_TIE:
+                cand, status = c, s
+    return cand, status, runs
+
+
 def _plan_candidate(model, x0, w, z):
     """The open-loop NLP answer ``z`` simulated and polished (:func:`_candidate`), or with its near-bound
     inputs put on the bounds (:func:`_snap`) where that is lower and no less feasible."""
@@ -335,7 +403,8 @@ def _seed_run(model, x0, w, solver, bounds, z0, p):
 
 class LocalSolution(NamedTuple):
     """The winner of :func:`solve_local` (cost, trajectory, violation, polish, IPOPT status, seed), the seeds
-    solved and the further IPOPT runs of the flat-stage escapes (:func:`_flat_escape`)."""
+    solved and the further IPOPT runs of the flat-stage escapes (:func:`_flat_escape`) and of the tail
+    check (:func:`_tail_check`)."""
 
     value: float
     states: np.ndarray
@@ -346,6 +415,7 @@ class LocalSolution(NamedTuple):
     seed: int
     solved: int
     escapes: int = 0
+    tails: int = 0
 
 
 def solve_local(model, x0, N, w, seeds, tol, max_iter) -> LocalSolution:
@@ -384,6 +454,8 @@ def solve_local(model, x0, N, w, seeds, tol, max_iter) -> LocalSolution:
         raise InfeasibleError(f"no seed gave a solution within {VIOLATION_LIMIT} of the constraints from "
                               f"x0={x0.tolist()} (horizon {N}, model {model.name}); IPOPT: {sorted(set(statuses))}")
     # Newton may have stopped the winner at a flat point (FLAT_STAGE): look to both sides of its flat stages
-    (value, xs, us, viol, change), status, escapes = _flat_escape(model, x0, w, solver, bounds, p, best[0], best[1])
+    cand, status, escapes = _flat_escape(model, x0, w, solver, bounds, p, best[0], best[1])
+    cand, status, tails = _tail_check(model, x0, w, p, cand, status, tol, max_iter)
+    value, xs, us, viol, change = cand
     return LocalSolution(value=value, states=xs, inputs=us, violation=viol, projection=change, status=status,
-                         seed=best[2], solved=len(statuses), escapes=escapes)
+                         seed=best[2], solved=len(statuses), escapes=escapes, tails=tails)

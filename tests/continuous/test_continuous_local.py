@@ -348,3 +348,42 @@ def test_oscillator_lde_20_leaves_the_flat_point(osc, monkeypatch, branches):
     else:
         assert plan.value == pytest.approx(-0.984658673482, abs=1e-9)
         assert abs(plan.states[7, 0]) < 1e-4
+
+
+# the 0.01-grid plan (states and inputs, 6 digits) that seeds undiscounted MPC at N = 14, t = 12 in the paper run
+_N14_SEED_STATES = [[-1.0, -0.114592], [-0.300761, -0.907183], [0.66693, -0.592056], [0.862423, 0.40107],
+                    [-0.012794, 0.996688], [-1.0, 0.522217], [-1.0, -0.522217], [-0.012794, -0.996688],
+                    [0.726315, -0.474471], [0.726315, 0.474471], [-0.012794, 0.996688], [-1.0, 0.522217],
+                    [-1.0, -0.522217], [-0.017296, -1.0], [0.735352, -0.487014]]
+_N14_SEED_INPUTS = [[0.09914, -0.037724], [0.092598, 0.094063], [0.077293, 0.099899], [-0.061869, 0.095301],
+                    [-0.1, 0.1], [0.0, 0.1], [0.1, 0.1], [-0.1, 0.1], [-0.0, 0.1], [0.1, 0.1], [-0.1, 0.1],
+                    [0.0, 0.1], [0.094183, 0.099354], [-0.096023, 0.089253]]
+
+
+@pytest.mark.parametrize("tails", [(8,), ()])
+def test_the_tail_check_finds_the_lower_end_of_an_undiscounted_plan(osc, monkeypatch, tails):
+    """Lemma 'Dynamic programming principle': IPOPT alone ends this plan at x_1(13) = -0.0071; the
+    8-stage tail problem, solved from the plan's own tail, ends it at -0.0189, 1.9e-6 lower."""
+    import finite_empc.continuous._nlp as nlp
+
+    monkeypatch.setattr(nlp, "TAIL_LENGTHS", tails)
+    seed = (np.array(_N14_SEED_STATES), np.array(_N14_SEED_INPUTS))
+    plan = solve_ocp(osc, [-1.0, -0.117323], 14, "undiscounted", seeds=[seed])
+    if tails:
+        assert plan.value == pytest.approx(-3.360815087317, abs=1e-9)
+        assert plan.states[13, 0] == pytest.approx(-0.0189, abs=1e-4)
+    else:
+        assert plan.value == pytest.approx(-3.360813194543, abs=1e-9)
+        assert plan.states[13, 0] == pytest.approx(-0.0071, abs=1e-4)
+    w = np.ones(14)
+    r = nlp.solve_local(osc, np.array([-1.0, -0.117323]), 14, w, [("seed", seed, False)], 1e-12, 3000)
+    assert r.value == pytest.approx(plan.value, abs=1e-12)
+    assert r.tails == (2 if tails else 0)  # the tail solve, and the warm re-solve of the whole plan
+
+
+def test_tail_lengths_are_below_the_horizon(monkeypatch):
+    import finite_empc.continuous._nlp as nlp
+
+    assert nlp.tail_lengths(9) == [8] and nlp.tail_lengths(8) == [] and nlp.tail_lengths(1) == []
+    monkeypatch.setattr(nlp, "TAIL_LENGTHS", (2, 4, 8))
+    assert nlp.tail_lengths(5) == [2, 4]
