@@ -46,13 +46,21 @@ zero input, and (c) the certifier's plan when it is available. Reported:
     is certified, its nodes and wall time; "certifier not available" while it
     does not exist.
 
+(d) ``--periods`` (default 7 9 11 13): the certified ``l^p``
+    (``optimal_periodic_orbit(m, p, solver="global")``, time limit
+    ``--certifier-time-limit``) with the lap's phase fixed
+    (``Certificate.phase_fixed``, the default) and, right after it on the same
+    ``p``, without (``_bnb.PHASE_FIX = False``, the search before the phase
+    fix): value, verified bound, gap, nodes and time of each, and the ratios.
+
 SCIP's solutions meet its constraints only to its feasibility tolerance
 (1e-6), so its claimed values lie up to a few 1e-6 below the simulated cost
 of its own (clipped, polished) plans; disagreements are therefore counted at
 two thresholds, 1e-6 (the issue's) and 1e-4 (different local optima).
 
 Usage: ``python benchmarks/bench_certify.py [--time-limit 10] [--instances 20]
-[--certifier-time-limit 60] [--no-certifier] [--epigraph single|per_stage|both]``.
+[--certifier-time-limit 60] [--no-certifier] [--epigraph single|per_stage|both] [--periods 7 9 11 13]
+[--periods-only]``.
 """
 
 from __future__ import annotations
@@ -207,6 +215,31 @@ def summary(rows, configs):
           f"on {sum(bool(r['wrong']) for r in rows)} of {n} instances")
 
 
+def periods(ps, time_limit):
+    """Part (d): certified l^p with the phase fixed and without, back to back per p."""
+    import finite_empc.continuous._bnb as bnb
+    from finite_empc.continuous import optimal_periodic_orbit
+
+    m = oscillator_model()
+    print(f"\n(d) certified l^p with the lap's phase fixed and without (time limit {time_limit:g} s)")
+    print(f"{'p':>3} {'phase':>6} {'l^p':>14} {'bound':>14} {'gap':>8} {'certified':>9} {'nodes':>7} {'s':>6}")
+    saved = bnb.PHASE_FIX
+    try:
+        for p in ps:
+            got = {}
+            for fix in (True, False):
+                bnb.PHASE_FIX = fix
+                t = time.perf_counter()
+                o = optimal_periodic_orbit(m, p, solver="global", time_limit=time_limit)
+                got[fix] = (o.nodes, time.perf_counter() - t)
+                print(f"{p:3d} {'fixed' if fix else 'free':>6} {o.l_star:14.10f} {float(o.bound):14.10f} "
+                      f"{float(o.gap):8.1e} {str(o.certified):>9} {o.nodes:7d} {got[fix][1]:6.1f}", flush=True)
+            print(f"    p = {p}: {got[False][0] / max(got[True][0], 1):.1f}x fewer nodes, "
+                  f"{got[False][1] / got[True][1]:.1f}x less time with the phase fixed")
+    finally:
+        bnb.PHASE_FIX = saved
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--time-limit", type=float, default=10.0, help="SCIP's time limit per run (s)")
@@ -215,10 +248,17 @@ def main(argv=None):
     ap.add_argument("--no-certifier", action="store_true", help="skip the certifier column")
     ap.add_argument("--epigraph", choices=("single", "per_stage", "both"), default="both",
                     help="SCIP's objective formulation(s): one epigraph variable, one per stage, or both")
+    ap.add_argument("--periods", type=int, nargs="*", default=[7, 9, 11, 13],
+                    help="part (d): certified l^p with and without the phase fix (none: skip)")
+    ap.add_argument("--periods-only", action="store_true", help="run part (d) only")
     args = ap.parse_args(argv)
     args.configs = configurations(args.epigraph)
     m = oscillator_model()
     start = time.perf_counter()
+    if args.periods_only:
+        periods(args.periods, args.certifier_time_limit)
+        print(f"\ntotal {time.perf_counter() - start:.1f} s")
+        return
 
     print(f"(a) the issue's instance: N = {ISSUE_N} undiscounted (SCIP time limit {args.time_limit:g} s)")
     a = run_instance(m, "a", ISSUE_N, ISSUE_STATE, args,
@@ -234,6 +274,8 @@ def main(argv=None):
         for label, N, x in pick_instances(m, args.instances):
             rows.append(run_instance(m, label, N, x, args))
         summary(rows, args.configs)
+    if args.periods:
+        periods(args.periods, args.certifier_time_limit)
     print(f"\ntotal {time.perf_counter() - start:.1f} s")
 
 

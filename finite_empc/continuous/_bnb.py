@@ -31,7 +31,7 @@ import numpy as np
 
 from ._envelope import convex_from, cut_coefficients, envelope_cuts, tangent
 from ._lp import INFEASIBLE, OPTIMAL, node_lp
-from .certificate import Certificate, Leaf, Split, check_certificate, reach_hull
+from .certificate import Certificate, Leaf, Split, check_certificate, phase_box, reach_hull
 
 __all__ = ["Search", "search"]
 
@@ -45,6 +45,9 @@ HIGHS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e
 DUAL_BITS = 60
 #: A lap from an LP point counts as an orbit if it is periodic to this (its value is then an estimate).
 PERIODIC_DEFECT = 1e-9
+#: Fix the phase of a lap (``Certificate.phase_fixed``): its ``x_j(0)`` is its least ``x_j``, so the search does not
+#: explore each orbit ``p`` times, once per phase.
+PHASE_FIX = True
 #: Penalty per unit of branching-bound violation in the elastic LP of an infeasible node (times the largest weight).
 ELASTIC = 1e4
 
@@ -125,6 +128,14 @@ class _Problem:
             lo[self.nx:self.nx + self.m], hi[self.nx:self.nx + self.m] = self.first
         self.lo, self.hi = lo, hi
         self.xj_cols = (self.ks - self.off) * n + self.j
+        # one lap of an orbit: its phase is fixed so that x_j(0) is its least x_j (rows x_j(0) - x_j(k) <= 0)
+        self.phase_rows = N - 1 if periodic and PHASE_FIX else 0
+        from scipy.sparse import csr_matrix
+
+        P_ = self.phase_rows
+        self.A_phase = csr_matrix((np.tile([1.0, -1.0], P_), np.ravel([[self.xi(0, self.j), self.xi(k, self.j)]
+                                                                        for k in range(1, N)]) if P_ else [],
+                                   np.arange(0, 2 * P_ + 1, 2)), shape=(P_, self.V))
         self.lp = node_lp(self.c, self.A_eq, self.b_eq, lo, hi, HIGHS["primal_feasibility_tolerance"])
 
     def xi(self, k, i):
@@ -135,6 +146,13 @@ class _Problem:
 
     def zi(self, k):
         return self.nx + self.nu + k - self.off
+
+    def box(self, lo_k, hi_k):
+        """A node's intervals, narrowed by :func:`~finite_empc.continuous.certificate.phase_box` for a lap."""
+        if not self.phase_rows:
+            return lo_k, hi_k
+        lo, hi = phase_box(lo_k.tolist(), hi_k.tolist())
+        return np.array(lo), np.array(hi)
 
     def node_bounds(self, lo_k, hi_k):
         """Variable bounds of a node: the boxes, its intervals of ``x_j(1..N-1)``, ``z_k in [lo_k^3, hi_k^3]``."""
@@ -165,6 +183,10 @@ class _Problem:
         data = np.column_stack([coef[:, 1], -np.ones(m)]).ravel()
         A_cut = csr_matrix((data, indices, np.arange(0, 2 * m + 1, 2)), shape=(m, self.V))
         b_cut = -coef[:, 0]
+        if self.phase_rows:  # the phase rows after the cut rows (their duals: the leaf's sigma)
+            from scipy.sparse import vstack as _vstack
+
+            A_cut, b_cut = _vstack([A_cut, self.A_phase]).tocsr(), np.r_[b_cut, np.zeros(self.phase_rows)]
         node_lo, node_hi = self.node_bounds(lo_k, hi_k)
         if not elastic and self.lp is not None:
             status, x, lam, nu = self.lp.solve(node_lo, node_hi, A_cut, b_cut)
@@ -179,7 +201,7 @@ class _Problem:
             r, v = np.arange(E), np.repeat(np.arange(nx), 2)
             S = coo((np.r_[np.tile([-1.0, 1.0], nx), -np.ones(E)], (np.r_[r, r], np.r_[v, self.V + r])),
                     shape=(E, self.V + E))
-            A_ub = vstack([hstack([A_cut, coo(([], ([], [])), shape=(m, E))]), S]).tocsr()
+            A_ub = vstack([hstack([A_cut, coo(([], ([], [])), shape=(A_cut.shape[0], E))]), S]).tocsr()
             b_ub = np.r_[b_cut, np.ravel(np.column_stack([-node_lo[:nx], node_hi[:nx]]))]
             A_eq = hstack([self.A_eq, coo(([], ([], [])), shape=(self.A_eq.shape[0], E))]).tocsr()
             c = np.r_[self.c, np.full(E, ELASTIC * max(1.0, self.w.max()) * self.s.scale)]
@@ -197,11 +219,13 @@ class _Problem:
         if res.status != 0:
             return res, order, None, None, None
         lam = np.asarray(res.eqlin.marginals, dtype=float)
-        nu = np.asarray(res.ineqlin.marginals, dtype=float)[:len(order)]
+        nu = np.asarray(res.ineqlin.marginals, dtype=float)[:A_cut.shape[0]]
         return (res, order, *self._dual_bound(lam, nu, A_cut, b_cut, node_lo, node_hi))
 
     def _dual_bound(self, lam, nu, A_cut, b_cut, lo, hi):
-        """``(lam (N, n), nu <= 0, bound)``: the weak-duality bound of the duals with the node's bounds (floats)."""
+        """``(lam (N, n), nu <= 0, bound)``: the weak-duality bound of the duals with the node's bounds (floats).
+
+        ``nu`` holds the cut rows' duals, then the phase rows' (for a lap)."""
         nu = np.minimum(nu, 0.0)
         r = self.c - self.A_eq.T @ lam - A_cut.T @ nu
         bound = self.const + lam @ self.b_eq + nu @ b_cut + np.minimum(r * lo, r * hi).sum()
@@ -237,6 +261,8 @@ class _Problem:
             defect = float(np.max(np.abs(np.roll(x, -1, axis=0) - model.step(x, u))))
             if defect > PERIODIC_DEFECT:
                 return math.inf, (x, u)
+            r = int(np.argmin(x[:, self.j]))  # the phase of the search: x_j(0) least (the same orbit)
+            x, u = np.roll(x, -r, axis=0), np.roll(u, -r, axis=0)
             return float(np.dot(self.tw * self.s.scale, x[:, self.j] ** 3)), (x, u)
         u = model.clip_input(np.asarray(u, dtype=float).reshape(self.N, self.m))
         if self.first is not None:
@@ -255,18 +281,22 @@ def _leaf(cuts, order, lam, nu, bound):
     """
     # duals rounded to multiples of 2^-60: any duals give a valid bound, short ones are cheap to check exactly
     lam, nu = (np.ldexp(np.round(np.ldexp(v, DUAL_BITS)), -DUAL_BITS) for v in (lam, nu))
+    nu, sigma = nu[:len(order)], nu[len(order):]  # the cut rows' duals, the phase rows' (a lap only)
     keep = np.flatnonzero(nu < 0)
     used = {}
     for row in keep:
         k, cut = order[row]
         used.setdefault(k, []).append(cut)
-    leaf = Leaf(cuts=used, lam=lam, nu=nu[keep], bound=bound)
+    leaf = Leaf(cuts=used, lam=lam, nu=nu[keep], bound=bound, sigma=np.minimum(sigma, 0.0) if len(sigma) else None)
     object.__setattr__(leaf, "_all", cuts)
     return leaf
 
 
 def _node(P, lo_k, hi_k, inherited):
     """Solve a node: cuts, cutting-plane rounds; ``(value, leaf, x_j, gaps, inputs)`` (value inf if infeasible)."""
+    if np.any(lo_k > hi_k):  # a lap's box that phase_box emptied: no lap of the fixed phase, a leaf of its own
+        return (math.inf, Leaf(cuts={}, lam=np.zeros((P.N, P.n)), nu=np.zeros(0), bound=math.inf), 0.5 * (lo_k + hi_k),
+                np.zeros(P.T), None, 0)
     cuts = {}
     for t, k in enumerate(P.ks):
         k = int(k)
@@ -411,6 +441,7 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
         for side in (0, 1):
             clo, chi = lo_i.copy(), hi_i.copy()
             (chi if side == 0 else clo)[t] = point
+            clo, chi = P.box(clo, chi)
             v, leaf, cx, cg, cu, k = _node(P, clo, chi, parent_cuts)
             lp += k
             nodes.append(leaf)
@@ -425,7 +456,7 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
     draft = Certificate(A=s.A, B=s.B, coordinate=s.coordinate, scale=s.scale, state_lo=model.state_lo,
                         state_hi=model.state_hi, input_lo=model.input_lo, input_hi=model.input_hi, x0=P.x0,
                         weights=weights_exact, root_lo=root_lo, root_hi=root_hi, nodes=tuple(nodes), periodic=periodic,
-                        bound=-math.inf, first_lo=None if first is None else P.first[0],
+                        phase_fixed=periodic and P.phase_rows > 0, bound=-math.inf, first_lo=None if first is None else P.first[0],
                         first_hi=None if first is None else P.first[1])
     proven = check_certificate(draft)
     low = float(proven)

@@ -41,8 +41,8 @@ import numpy as np
 from ..errors import CertificateError
 from ._envelope import cut_is_valid, exact_cut
 
-__all__ = ["Certificate", "Leaf", "Split", "check_certificate", "exact_orbit", "exact_states", "plan_value",
-           "reach_hull"]
+__all__ = ["Certificate", "Leaf", "Split", "check_certificate", "exact_orbit", "exact_states", "phase_box",
+           "plan_value", "reach_hull"]
 
 
 @dataclass(frozen=True)
@@ -57,12 +57,14 @@ class Split:
 
 @dataclass(frozen=True)
 class Leaf:
-    """A leaf: its cuts per ``k`` (``{k: [cut, ...]}``), dual ``lam`` (shape (N, n)) and ``nu`` (one per cut, in order)."""
+    """A leaf: its cuts per ``k`` (``{k: [cut, ...]}``), dual ``lam`` (shape (N, n)), ``nu`` (one per cut, in
+    order) and, for a lap with :attr:`Certificate.phase_fixed`, ``sigma`` (one per phase row ``k = 1..p-1``)."""
 
     cuts: dict
     lam: np.ndarray = field(repr=False)
     nu: np.ndarray = field(repr=False)
     bound: float = float("-inf")  # the float bound the search computed (informative; not trusted)
+    sigma: np.ndarray | None = field(default=None, repr=False)  # phase rows' multipliers (phase_fixed laps only)
 
 
 @dataclass(frozen=True)
@@ -94,6 +96,15 @@ class Certificate:
         Bounds of the first input ``u(0)`` if it is restricted further than
         ``U`` (a sub-box of ``U``; the certificate then bounds the plans whose
         first input lies in it, e.g. for a tie margin).
+    phase_fixed : bool
+        With ``periodic``: the bound is proven over the laps whose ``x_j(0)``
+        is their least ``x_j`` (rows ``x_j(0) - x_j(k) <= 0``, ``k = 1..p-1``,
+        with multipliers ``Leaf.sigma <= 0``; every node's intervals are
+        narrowed by :func:`phase_box` first, and a leaf whose narrowed box is
+        empty holds no such lap). Every orbit has such a phase and its mean
+        cost does not depend on the phase, so the bound is one on
+        ``l^p(Pi^p)`` all the same, and the search does not explore each
+        orbit ``p`` times.
     """
 
     A: np.ndarray = field(repr=False)
@@ -113,6 +124,7 @@ class Certificate:
     first_lo: np.ndarray | None = field(default=None, repr=False)
     first_hi: np.ndarray | None = field(default=None, repr=False)
     periodic: bool = False
+    phase_fixed: bool = False
 
     @property
     def horizon(self) -> int:
@@ -121,6 +133,19 @@ class Certificate:
     @property
     def leaves(self) -> int:
         return sum(isinstance(n, Leaf) for n in self.nodes)
+
+
+def phase_box(lo, hi) -> tuple:
+    """The intervals of ``x_j(0..p-1)`` of a lap with its phase fixed (:attr:`Certificate.phase_fixed`).
+
+    ``x_j(0)`` is the least, so ``x_j(k) >= x_j(0) >= lo_0`` and ``x_j(0) <=
+    x_j(k) <= hi_k``: ``(lo_0, max(lo_k, lo_0) for k >= 1)`` and ``(min_k hi_k,
+    hi_1, ...)`` as lists (floats or Fractions alike). Some ``lo > hi``: no
+    such lap lies in the box. The search and the checker both apply it at
+    every node.
+    """
+    lo, hi = list(lo), list(hi)
+    return [lo[0]] + [max(v, lo[0]) for v in lo[1:]], [min(hi)] + hi[1:]
 
 
 def _F(a) -> list:
@@ -275,6 +300,17 @@ def _leaf_bound(cert, A, B, Ax0, const, lo, hi, leaf: Leaf, where: str) -> Fract
     total = const if periodic else const + sum((L[0][i] * Ax0[i] for i in range(n)), Fraction(0))
     rx = {k: [Fraction(0)] * n for k in xs}  # reduced costs of x_k from the cut rows
     rz = {k: Fraction(cert.weights[k]) * scale for k in terms}  # of z_k
+    if leaf.sigma is not None:  # the phase rows x_j(0) - x_j(k) <= 0 (right-hand side 0: no constant)
+        if not cert.phase_fixed:
+            raise CertificateError(f"{where}: phase multipliers sigma, but the certificate is not phase_fixed")
+        sigma = np.asarray(leaf.sigma, dtype=float).ravel()
+        if sigma.size != N - 1 or not np.all(np.isfinite(sigma)):
+            raise CertificateError(f"{where}: sigma must hold one finite multiplier per phase row ({N - 1}), "
+                                   f"got {sigma.size}")
+        for k, v in enumerate(sigma.tolist(), start=1):
+            s = min(Fraction(v), Fraction(0))
+            rx[0][j] -= s
+            rx[k][j] += s
     for (k, cut), v in zip(cuts, nu_all):
         if not (isinstance(k, (int, np.integer)) and k in terms):
             raise CertificateError(f"{where}: a cut for k={k!r}, expected {terms.start}..{terms.stop - 1}")
@@ -321,7 +357,8 @@ def check_certificate(cert: Certificate) -> Fraction:
         Root intervals that miss part of the reachable hull, a split outside
         its interval or pointing at a missing node, a node used twice, a cut
         that is not below ``x^3`` on its leaf, malformed duals, negative
-        weights, or a proven bound below the claimed ``cert.bound``.
+        weights, phase multipliers without ``phase_fixed`` (or ``phase_fixed``
+        without ``periodic``), or a proven bound below the claimed ``cert.bound``.
     """
     if not isinstance(cert, Certificate):
         raise TypeError(f"cert: expected a Certificate, got {type(cert).__name__}")
@@ -330,6 +367,8 @@ def check_certificate(cert: Certificate) -> Fraction:
     weights = [Fraction(w) for w in cert.weights]
     if any(w < 0 for w in weights):
         raise CertificateError("weights: the envelope bound needs w_N(k) >= 0 for every k")
+    if cert.phase_fixed and not cert.periodic:
+        raise CertificateError("phase_fixed: defined for a periodic orbit only")
     first_term = 0 if cert.periodic else 1
     terms = range(first_term, N)
     if len(cert.root_lo) != len(terms) or len(cert.root_hi) != len(terms):
@@ -367,6 +406,12 @@ def check_certificate(cert: Certificate) -> Fraction:
             raise CertificateError(f"node {i!r}: missing or used twice")
         seen.add(i)
         node, where = cert.nodes[i], f"node {i}"
+        if cert.phase_fixed:
+            a, b = phase_box([lo_i[k] for k in terms], [hi_i[k] for k in terms])
+            lo_i, hi_i = dict(zip(terms, a)), dict(zip(terms, b))
+            if isinstance(node, Leaf) and any(lo_i[k] > hi_i[k] for k in terms):
+                best = math.inf if best is None else best  # no lap of the fixed phase lies in this box
+                continue
         if isinstance(node, Split):
             k, s = node.k, Fraction(float(node.point))
             if not (k in terms and lo_i[k] <= s <= hi_i[k]):

@@ -44,7 +44,7 @@ QUALITY = {
                     refine=dict(linear=PAPER_HORIZONS, pstep=range(PAPER_P_STAR, PAPER_HORIZONS.stop),
                                 undiscounted=PAPER_HORIZONS)),
     "fine": dict(spacing=0.0052, aligned=True, period_spacing=0.03, max_period=100, growth=(1e-10, 1.03),
-                 certified_periods=range(1, 13),
+                 certified_periods=range(1, 15),
                  convergence=(0.048, 0.02, 0.01, 0.0052), growth_max_N=10000,
                  refine=dict(linear=PAPER_HORIZONS, pstep=range(PAPER_P_STAR, PAPER_HORIZONS.stop),
                                undiscounted=PAPER_HORIZONS)),
@@ -174,7 +174,7 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
     certify : bool
         Also run the certified continuous closed loops of Figs. 'aap' and
         'tp' (:mod:`finite_empc.paper.certified`; minutes) and the certified
-        ``l^p`` up to 12.
+        ``l^p`` up to 14 (certified up to 13 here; 14 reports the gap it reached).
 
     Returns
     -------
@@ -190,7 +190,7 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         from .certified import certified_oscillator
         from .discounts import certified_discounts
 
-        run.settings = {**run.settings, "certified_periods": range(1, 13)}
+        run.settings = {**run.settings, "certified_periods": range(1, 15)}
         steps += [certified_oscillator, certified_discounts]
     findings = [step(run) for step in steps]
     report = write_report(run, findings)

@@ -2,6 +2,7 @@
 
 import dataclasses
 import itertools
+import math
 from fractions import Fraction
 
 import numpy as np
@@ -254,6 +255,36 @@ def test_certified_periodic_orbits_match_the_paper(osc):
     assert cert.periodic and len(cert.root_lo) == 6
     with pytest.raises(CertificateError, match="reachable hull"):  # a lap's states are free in X: [-1, 1]
         check_certificate(dataclasses.replace(cert, root_hi=(0.9,) + cert.root_hi[1:]))
+
+
+@pytest.mark.parametrize("fix", [True, False])
+def test_a_lap_with_its_phase_fixed_gives_the_same_certified_value(osc, monkeypatch, fix):
+    """Certificate.phase_fixed: the bound over the laps whose x_1(0) is least is one on l^p (every orbit has
+    such a phase); the search with the phase rows proves the same l^p in fewer nodes."""
+    import finite_empc.continuous._bnb as bnb
+    from finite_empc.continuous import optimal_periodic_orbit
+
+    monkeypatch.setattr(bnb, "PHASE_FIX", fix)
+    o = optimal_periodic_orbit(osc, 5, solver="global")
+    assert o.certified and o.gap <= 1e-9
+    assert o.l_star == pytest.approx(-0.0215435296, abs=1e-9)  # REPORT.md, Fig. 'optimal_period_length'
+    cert = o.certificate
+    assert cert.phase_fixed is fix
+    leaves = [i for i, n in enumerate(cert.nodes) if isinstance(n, Leaf)]
+    assert all((cert.nodes[i].sigma is not None) is fix for i in leaves)
+    if not fix:
+        return
+    # the phase rows carry part of the proof: without their multipliers the bound drops
+    weak = dataclasses.replace(cert, nodes=tuple(dataclasses.replace(n, sigma=None) if isinstance(n, Leaf) else n
+                                                 for n in cert.nodes), bound=-math.inf)
+    assert check_certificate(weak) < check_certificate(cert) - 1e-6
+    i = max(leaves, key=lambda i: -float(np.min(cert.nodes[i].sigma)))  # the leaf leaning most on them
+    with pytest.raises(CertificateError, match="not phase_fixed"):
+        check_certificate(dataclasses.replace(cert, phase_fixed=False))
+    with pytest.raises(CertificateError, match="one finite multiplier per phase row"):
+        check_certificate(_tamper(cert, i, sigma=np.asarray(cert.nodes[i].sigma)[:-1]))
+    with pytest.raises(CertificateError, match="periodic orbit only"):
+        check_certificate(dataclasses.replace(cert, periodic=False))
 
 
 def test_tie_branches_are_followed(osc):
