@@ -456,8 +456,8 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
     draft = Certificate(A=s.A, B=s.B, coordinate=s.coordinate, scale=s.scale, state_lo=model.state_lo,
                         state_hi=model.state_hi, input_lo=model.input_lo, input_hi=model.input_hi, x0=P.x0,
                         weights=weights_exact, root_lo=root_lo, root_hi=root_hi, nodes=tuple(nodes), periodic=periodic,
-                        phase_fixed=periodic and P.phase_rows > 0, bound=-math.inf, first_lo=None if first is None else P.first[0],
-                        first_hi=None if first is None else P.first[1])
+                        phase_fixed=periodic and P.phase_rows > 0, bound=-math.inf,
+                        first_lo=None if first is None else P.first[0], first_hi=None if first is None else P.first[1])
     proven = check_certificate(draft)
     low = float(proven)
     cert = Certificate(**{**draft.__dict__, "bound": math.nextafter(low, -math.inf) if Fraction(low) > proven else low})
