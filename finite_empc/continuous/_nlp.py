@@ -57,8 +57,9 @@ FLAT_BRANCHES = 2
 FLAT_STEP = 1e-3
 #: The tail check (:func:`_tail_check`) re-solves the last ``k`` stages of the winner for each of these
 #: ``k < N``; ``()`` switches it off. A turnpike plan leaves the orbit in its last few stages (the
-#: oscillator's undiscounted plans in their last 5), so one tail of 8 stages covers that end: on the paper
-#: run's loops, tails of 5 to 8 stages find the lower end where IPOPT missed it, tails of 2 to 4 do not.
+#: oscillator's undiscounted plans in their last 5), so one tail of 8 stages covers that end: at two states
+#: of the paper run's loops where IPOPT missed the lower end (N = 23, t = 21; N = 41, t = 9), tails of 5 to 8
+#: stages find it, tails of 2 to 4 do not; with 8, the benchmark's 13 such loops are all mended.
 TAIL_LENGTHS = (8,)
 #: Per model object: its CasADi functions and IPOPT solvers (dropped with the model), one set per thread: a
 #: CasADi solver must not run in two threads at once (it crashes), so threads of one process never share one.
