@@ -24,6 +24,7 @@ lies below ``x^3`` on the interval:
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 
 import numpy as np
@@ -32,11 +33,17 @@ __all__ = ["envelope_cuts", "tangent", "exact_cut", "cut_is_valid", "cut_coeffic
            "envelope_value"]
 
 
+def _left(lo: float) -> float:
+    """Where the secants of ``[lo, hi]`` start: ``lo``, or the float just below it where ``-lo/2`` is not a
+    float (a subnormal ``lo`` with an odd last bit), so that ``-p/2`` is exact and the cuts stay provable."""
+    return lo if lo >= 0 or -2 * (-lo / 2) == lo else math.nextafter(lo, -math.inf)
+
+
 def convex_from(lo: float, hi: float):
-    """The start of the convex part of the envelope on ``[lo, hi]`` (``t0``), or None if it is one secant."""
+    """The start of the convex part of the envelope on ``[lo, hi]`` (``t0 = -lo/2``), or None if it is one secant."""
     if lo >= 0:
         return lo
-    t0 = -lo / 2
+    t0 = -_left(lo) / 2
     return None if t0 >= hi else t0
 
 
@@ -47,10 +54,10 @@ def envelope_cuts(lo: float, hi: float, tangents: int = 3) -> list:
     """
     if hi <= lo:
         return []
-    t0 = convex_from(lo, hi)
+    t0, p = convex_from(lo, hi), _left(lo)
     if t0 is None:
-        return [("secant", lo, hi)]
-    cuts = [] if lo >= 0 else [("secant", lo, t0)]
+        return [("secant", p, hi)]
+    cuts = [] if lo >= 0 else [("secant", p, t0)]
     if lo >= 0 or tangents > 0:
         cuts += [("tangent", float(t)) for t in np.unique(np.linspace(t0, hi, max(tangents, 1)))]
     return cuts

@@ -7,7 +7,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from finite_empc.continuous import oscillator_model, solve_ocp
@@ -36,6 +36,8 @@ def plan8(osc):
 
 # ------------------------------------------------------------------ envelope cuts
 @given(st.floats(-1, 1), st.floats(0, 2), st.floats(0, 1))
+@example(-5e-324, 1.0, 0.0)  # a subnormal lo: -lo/2 is no float, the secant starts just below lo
+@example(-5e-324, 5e-324, 0.0)
 @settings(max_examples=200, deadline=None)
 def test_every_generated_cut_is_below_the_cube(lo, width, where):
     hi = min(1.0, lo + width)
