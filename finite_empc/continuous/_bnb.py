@@ -129,13 +129,10 @@ class _Problem:
         self.lo, self.hi = lo, hi
         self.xj_cols = (self.ks - self.off) * n + self.j
         # one lap of an orbit: its phase is fixed so that x_j(0) is its least x_j (rows x_j(0) - x_j(k) <= 0)
-        self.phase_rows = N - 1 if periodic and PHASE_FIX else 0
-        from scipy.sparse import csr_matrix
-
-        P_ = self.phase_rows
-        self.A_phase = csr_matrix((np.tile([1.0, -1.0], P_), np.ravel([[self.xi(0, self.j), self.xi(k, self.j)]
-                                                                        for k in range(1, N)]) if P_ else [],
-                                   np.arange(0, 2 * P_ + 1, 2)), shape=(P_, self.V))
+        self.phase_rows = R = N - 1 if periodic and PHASE_FIX else 0
+        cols = np.array([[self.xi(0, self.j), self.xi(k, self.j)] for k in range(1, R + 1)], dtype=np.intp)
+        self.A_phase = coo((np.tile([1.0, -1.0], R), (np.repeat(np.arange(R), 2), cols.ravel())),
+                           shape=(R, self.V)).tocsr()
         self.lp = node_lp(self.c, self.A_eq, self.b_eq, lo, hi, HIGHS["primal_feasibility_tolerance"])
 
     def xi(self, k, i):
@@ -173,7 +170,7 @@ class _Problem:
         has duals (and a large bound).
         """
         linprog, coo = _linprog()
-        from scipy.sparse import csr_matrix
+        from scipy.sparse import csr_matrix, vstack
 
         order = [(k, c) for k in sorted(cuts) for c in cuts[k]]
         m = len(order)
@@ -184,9 +181,7 @@ class _Problem:
         A_cut = csr_matrix((data, indices, np.arange(0, 2 * m + 1, 2)), shape=(m, self.V))
         b_cut = -coef[:, 0]
         if self.phase_rows:  # the phase rows after the cut rows (their duals: the leaf's sigma)
-            from scipy.sparse import vstack as _vstack
-
-            A_cut, b_cut = _vstack([A_cut, self.A_phase]).tocsr(), np.r_[b_cut, np.zeros(self.phase_rows)]
+            A_cut, b_cut = vstack([A_cut, self.A_phase]).tocsr(), np.r_[b_cut, np.zeros(self.phase_rows)]
         node_lo, node_hi = self.node_bounds(lo_k, hi_k)
         if not elastic and self.lp is not None:
             status, x, lam, nu = self.lp.solve(node_lo, node_hi, A_cut, b_cut)
@@ -195,7 +190,7 @@ class _Problem:
                 return res, order, None, None, None
             return (res, order, *self._dual_bound(lam, nu, A_cut, b_cut, node_lo, node_hi))
         if elastic:  # every state bound as rows x >= lo - s, x <= hi + t, the slacks penalised in the objective
-            from scipy.sparse import hstack, vstack
+            from scipy.sparse import hstack
 
             nx, E = self.nx, 2 * self.nx
             r, v = np.arange(E), np.repeat(np.arange(nx), 2)
