@@ -44,6 +44,9 @@ __all__ = ["WAIT_HORIZON", "wait_or_leave", "PeriodFigure", "fig_optimal_period_
 
 #: The horizon where the paper's undiscounted MPC leaves x0^1 (Fig. 'aap') and the exact grid optimum waits.
 WAIT_HORIZON = 9
+#: Seconds per certified ``l^p`` (Fig. 'optimal_period_length'): p = 1..8 need at most 8 s each; p = 13 took
+#: 39-55 s alone and reached gap 9.5e-7 within 60 s inside the ``--certify`` run on a slow machine.
+PERIOD_TIME_LIMIT = 120.0
 
 
 def wait_or_leave(system, solution, i: int, N: int):
@@ -190,7 +193,7 @@ def _certified_period(p: int) -> tuple:
 
     t = time.perf_counter()
     seeds = [np.vstack([OSCILLATOR_REFINED_ORBIT] * (p // PAPER_P_STAR))] if p % PAPER_P_STAR == 0 else None
-    o = optimal_periodic_orbit(oscillator_model(), p, solver="global", seeds=seeds)
+    o = optimal_periodic_orbit(oscillator_model(), p, solver="global", seeds=seeds, time_limit=PERIOD_TIME_LIMIT)
     return o.l_star, o.bound, o.gap, o.certified, o.nodes, time.perf_counter() - t
 
 

@@ -14,7 +14,7 @@ from ._text import number as _g
 from .data import PAPER_LSTAR, PAPER_P_STAR, PAPER_SS_HORIZON, PAPER_T0
 from .growth import GROWTH_PAPER_RESOLUTION, GrowthFigure
 from .motivating import MotivatingFigure
-from .oscillator import WAIT_HORIZON, GridConvergence, OscillatorStudy, PeriodFigure
+from .oscillator import PERIOD_TIME_LIMIT, WAIT_HORIZON, GridConvergence, OscillatorStudy, PeriodFigure
 from .refined import (
     REFINE_HORIZONS,
     REFINE_SPREAD,
@@ -174,7 +174,8 @@ def _period(f: PeriodFigure):
         certified = (
             "\nCertified continuous l^p (`optimal_periodic_orbit(..., solver='global')`: the best lap found by IPOPT "
             "and the LP relaxations, periodic to 1e-9; the bound proven in exact arithmetic by the branch-and-bound "
-            "certificate), against the paper's figure data at full precision:\n\n"
+            f"certificate, the lap's phase fixed; at most {PERIOD_TIME_LIMIT:g} s per period), against the paper's "
+            "figure data at full precision:\n\n"
             "| p | grid | value | proven bound | gap | paper | verdict | nodes | s |\n"
             "|---|---|---|---|---|---|---|---|---|\n" + crow + "\n")
     return diffs, (
