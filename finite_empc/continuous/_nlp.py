@@ -319,7 +319,7 @@ def _flat_escape(model, x0, w, solver, bounds, p, cand, status):
     flats = flat_stages(model, cand[1], cand[2])
     if not flats.size:
         return cand, status, 0
-    z = np.concatenate([cand[1][1:].ravel(), cand[2].ravel()])
+    z = _plan_vector(model, cand[1], cand[2])
 
     def evaluate(zz, st):
         c = _plan_candidate(model, x0, w, zz)
@@ -366,20 +366,26 @@ def _tail_check(model, x0, w, p, cand, status, tol, max_iter):
         with np.errstate(all="ignore"):
             old = float(np.dot(wt, model.stage_cost(xs[N - k:-1], us[N - k:])))
         tail_solver, tail_bounds = nlp(model, k, False, tol, max_iter)
-        z0 = np.concatenate([np.clip(xs[N - k + 1:], model.state_lo, model.state_hi).ravel(), us[N - k:].ravel()])
+        z0 = _plan_vector(model, xs[N - k:], us[N - k:])
         z, _ = ipopt(tail_solver, tail_bounds, z0, np.concatenate([start, wt]))
         runs += 1
         tail = _plan_candidate(model, start, wt, z)
         if not tail[0] < old - SEED_TIE:
             continue
         spliced = _candidate(model, x0, w, np.vstack([us[:N - k], tail[2]]))
-        zs = np.concatenate([np.clip(spliced[1][1:], model.state_lo, model.state_hi).ravel(), spliced[2].ravel()])
+        zs = _plan_vector(model, spliced[1], spliced[2])
         again, st = _seed_run(model, x0, w, *nlp(model, N, False, tol, max_iter, warm=True), zs, p)
         runs += 1
         for c, s in ((spliced, status), (again, st)):
             if c[0] < cand[0] - SEED_TIE:
                 cand, status = c, s
     return cand, status, runs
+
+
+def _plan_vector(model, states, inputs) -> np.ndarray:
+    """The open-loop NLP vector ``(x_1..x_N, u_0..u_{N-1})`` of a plan (``N + 1`` states, ``x_0`` first), the
+    states clipped into ``X``."""
+    return np.concatenate([np.clip(states[1:], model.state_lo, model.state_hi).ravel(), np.ravel(inputs)])
 
 
 def _plan_candidate(model, x0, w, z):
@@ -446,7 +452,7 @@ def solve_local(model, x0, N, w, seeds, tol, max_iter) -> LocalSolution:
         if pair is None:
             continue
         states, inputs = pair
-        z0 = np.concatenate([np.clip(states[1:], model.state_lo, model.state_hi).ravel(), inputs.ravel()])
+        z0 = _plan_vector(model, states, inputs)
         cand, status = _seed_run(model, x0, w, solver, bounds, z0, p)
         statuses.append(status)
         if np.isfinite(cand[0]) and (best is None or cand[0] < best[0][0] - SEED_TIE):
