@@ -171,6 +171,10 @@ def test_quick_run_local_l_p(quick_run):
     rows = list(csv.DictReader(open(quick_run / "optimal_period_length.csv")))
     assert len(rows) == 24 and all(float(r["l_p_local"]) <= float(r["l_p_grid"]) + 1e-12 for r in rows)
     assert float(rows[5]["l_p_local"]) == pytest.approx(-0.2056157, abs=1e-7)
+    # the proven storage bound holds for every period and is within 1e-9 of the 6-periodic orbit
+    lower = float(rows[0]["l_p_lower_bound"])
+    assert all(float(r["l_p_lower_bound"]) == lower <= float(r["l_p_local"]) for r in rows)
+    assert float(rows[5]["l_p_local"]) - lower <= 1e-9
     report = (quick_run / "REPORT.md").read_text()
     assert "Continuous l^p for every p = 1..24" in report
     # p = 22: an exactly feasible 22-periodic orbit 2.4e-3 below the paper's l^22

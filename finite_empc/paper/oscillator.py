@@ -86,6 +86,7 @@ class PeriodFigure:
     local_violation: float = 0.0  # the largest periodicity defect or box violation of those laps
     local_seconds: float = 0.0
     exact_upper: dict = None  # {p: (mean, margin, proven)}: the exact orbit of the local lap where it beats the paper
+    storage: tuple = None  # (bound, l_star, gap, certified, leaves, seconds, fitted): l^p >= bound for every p
 
 
 def fig_optimal_period_length(run: Run) -> PeriodFigure:
@@ -102,8 +103,10 @@ def fig_optimal_period_length(run: Run) -> PeriodFigure:
     local, certified = continuous_period_costs(run, s, oc, q.get("certified_periods", ()))
     lc = None if local is None else [float(v) for v in local[0].mean_costs]
     exact = {} if lc is None else _exact_upper(local[0], {p: pp[p] for p in pp if p <= P and lc[p - 1] < pp[p] - 1e-6})
-    run.write_csv("optimal_period_length.csv", ["p", "l_p_grid", "l_p_paper", "l_p_local"],
-                  [(p, c, pp.get(p), None if lc is None else lc[p - 1]) for p, c in zip(oc.periods, costs)])
+    storage = certified_storage(run, fit=q.get("storage_fit", False))
+    lower = None if storage is None or not storage[3] else storage[0]
+    run.write_csv("optimal_period_length.csv", ["p", "l_p_grid", "l_p_paper", "l_p_local", "l_p_lower_bound"],
+                  [(p, c, pp.get(p), None if lc is None else lc[p - 1], lower) for p, c in zip(oc.periods, costs)])
     if run.plt is not None:
         from ..plot import plot_orbit_costs
 
@@ -117,7 +120,37 @@ def fig_optimal_period_length(run: Run) -> PeriodFigure:
     gap = costs[PAPER_P_STAR - 1] - pp[PAPER_P_STAR] if P >= PAPER_P_STAR else float("nan")
     return PeriodFigure(q["period_spacing"], s.n_states, s.n_transitions, P, time.perf_counter() - t, tuple(costs), pp,
                         best, at_min, gap, certified, None if lc is None else tuple(lc),
-                        0.0 if local is None else local[0].max_violation, 0.0 if local is None else local[1], exact)
+                        0.0 if local is None else local[0].max_violation, 0.0 if local is None else local[1], exact,
+                        storage)
+
+
+def certified_storage(run: Run, *, fit: bool = False):
+    """``(bound, l_star, gap, certified, leaves, seconds, fitted)``: a lower bound on ``l^p`` for every ``p`` at once.
+
+    :func:`finite_empc.continuous.storage.storage_function` on the exact 6-periodic lap of
+    :data:`~finite_empc.models.OSCILLATOR_REFINED_ORBIT` (inputs from the dynamics, clipped to the box; the last
+    input solved exactly). ``fit=False``: the stored degree-6 ``lambda``
+    (:func:`~finite_empc.continuous.storage.oscillator_storage_coefficients`), proven again here (seconds);
+    ``fit=True`` (``--certify``): fitted from scratch (minutes). None without CasADi, or without scipy when fitting.
+    """
+    from ..continuous import optimal_periodic_orbit, oscillator_model
+    from ..continuous.storage import oscillator_storage_coefficients, storage_function
+    from ..models import OSCILLATOR_REFINED_ORBIT
+
+    m = oscillator_model()
+    try:
+        orbit = optimal_periodic_orbit(m, PAPER_P_STAR, seeds=[OSCILLATOR_REFINED_ORBIT])
+    except ImportError:  # pragma: no cover - casadi is in the refine and test extras
+        return None
+    run.say("Fig. optimal_period_length: a polynomial storage (degree 6) for a lower bound on every l^p"
+            + (", fitted from scratch" if fit else ", stored coefficients proven again"))
+    try:
+        st = storage_function(m, orbit, coefficients=None if fit else oscillator_storage_coefficients(),
+                              progress=(lambda i, margin, status: run.say(f"  storage round {i}: {status}")) if fit
+                              else None)
+    except ImportError:  # pragma: no cover - scipy is in the refine and test extras
+        return None
+    return st.bound, st.l_star, st.gap, st.certified, st.leaves, st.seconds, fit
 
 
 def _exact_upper(local, paper) -> dict:

@@ -178,6 +178,26 @@ def _period(f: PeriodFigure):
             "figure data at full precision:\n\n"
             "| p | grid | value | proven bound | gap | paper | verdict | nodes | s |\n"
             "|---|---|---|---|---|---|---|---|---|\n" + crow + "\n")
+    storage = ""
+    if f.storage is not None:
+        bound, l_star, gap, ok, leaves, seconds, fitted = f.storage
+        below = sorted(p for p, v in f.paper.items() if v < bound)
+        storage = (
+            "\nA lower bound on l^p for every period at once (`continuous.storage.storage_function`: a polynomial "
+            "storage lambda of degree 6 with g = l - c + lambda(x) - lambda(Ax + Bu) >= 0 proven on all of "
+            "X x U with Ax + Bu in X by a box branch and bound, g expanded exactly, float64 bounds with a rigorous "
+            f"rounding term; {'fitted in this run' if fitted else 'stored coefficients, proven again in this run'}, "
+            f"{leaves} leaves, {seconds:.1f} s): "
+            + (f"l^p >= {bound:.13f} for every p, and the exact 6-periodic orbit costs {l_star:.13f}, so p* = "
+               f"{PAPER_P_STAR} is an optimal period and l^(6k) = l* for every k to a certified gap of {gap:.1e}."
+               if ok else f"not certified (gap {gap:.1e}).") + "\n")
+        if ok:
+            diffs.append(f"Fig. 'optimal_period_length': the paper's 'optimal period length p* = {PAPER_P_STAR}' is "
+                         f"certified for the continuous model (every l^p >= {bound:.10f}, the 6-periodic orbit within "
+                         f"{gap:.1e} of it)"
+                         + (f"; the paper's l^p at p = {below} lie below that bound (by up to "
+                            f"{max(bound - f.paper[p] for p in below):.1e}): no orbit of this model attains them"
+                            if below else "") + ".")
     return diffs, (
         "## Fig. 'optimal_period_length' (oscillator, l^p by period)\n\n"
         f"Grid: spacing {f.spacing} ({f.n_states} states, {f.n_transitions} transitions, inner rule), "
@@ -188,7 +208,7 @@ def _period(f: PeriodFigure):
         "| p | l^p grid | l^p continuous, local | l^p paper |\n|---|---|---|---|\n" + rows + "\n\n" + local +
         f"Least l^p at p = {f.best} (paper: p* = {PAPER_P_STAR}); every multiple of {PAPER_P_STAR} attains the "
         f"minimum: {f.at_min}. Grid values lie above the paper's (the inner rule gives upper bounds; the gap is the "
-        "grid's discretisation error and shrinks with the spacing).\n" + certified)
+        "grid's discretisation error and shrinks with the spacing).\n" + storage + certified)
 
 
 # ------------------------------------------------------------------ Figs. 'ss', 'aap', 'tp' on the grid

@@ -190,7 +190,7 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         from .certified import certified_oscillator
         from .discounts import certified_discounts
 
-        run.settings = {**run.settings, "certified_periods": range(1, 15)}
+        run.settings = {**run.settings, "certified_periods": range(1, 15), "storage_fit": True}
         steps += [certified_oscillator, certified_discounts]
     findings = [step(run) for step in steps]
     report = write_report(run, findings)
