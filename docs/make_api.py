@@ -11,7 +11,7 @@ import inspect
 from pathlib import Path
 
 MODULES = ["system", "arithmetic", "discount", "errors", "dp", "orbits", "dissipativity", "reachability", "mpc", "theory",
-           "strategies", "grid", "continuous", "continuous.refine", "models", "io", "plot", "paper", "paper.discounts",
+           "strategies", "grid", "continuous", "continuous.storage", "continuous.refine", "models", "io", "plot", "paper", "paper.discounts",
            "cli"]
 
 

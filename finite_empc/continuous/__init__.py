@@ -32,6 +32,11 @@ Example 'Economic growth'):
   and :func:`closed_loop` (``certify.py``, ``certificate.py``): certified
   global optima of models with a ``LinearCubic`` structure (``structure.py``),
   the bound proven in exact arithmetic by :func:`~finite_empc.continuous.certificate.check_certificate`.
+* :func:`storage_function` (``storage.py``, kernel ``_polybox.py``): a
+  polynomial storage whose dissipation inequality is proven on the whole
+  constraint set, so ``l^p >= bound`` for every period at once
+  (Assumption 'Strict dissipativity', non-strict form); :func:`check_storage`
+  re-proves one.
 * :func:`loop_sweep` (``sweep.py``): many closed loops through a
   ``concurrent.futures`` executor (a process pool, or a dask cluster).
 * :func:`discount_sweep` (``discounts.py``): the discount study (``J_av - l*``,
@@ -55,9 +60,11 @@ from .periodic import PeriodicOrbit, optimal_periodic_orbit
 from .periods import PeriodCosts, orbit_costs
 from .results import ContinuousClosedLoop, StepRecord
 from .steady import SteadyState, SteadyStateError, mpc_steady_state
+from .storage import ContinuousStorage, check_storage, storage_function
 from .sweep import loop_sweep
 
 __all__ = ["ContinuousModel", "oscillator_model", "growth_model", "oscillator_matrices", "solve_ocp", "Plan",
            "clear_cache", "optimal_periodic_orbit", "PeriodicOrbit", "closed_loop", "ContinuousClosedLoop",
            "StepRecord", "grid_seeds", "GridSeeds", "mpc_steady_state", "SteadyState", "SteadyStateError",
-           "loop_sweep", "discount_sweep", "orbit_costs", "PeriodCosts"]
+           "loop_sweep", "discount_sweep", "orbit_costs", "PeriodCosts", "storage_function", "check_storage",
+           "ContinuousStorage"]
