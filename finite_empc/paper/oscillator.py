@@ -131,7 +131,8 @@ def certified_storage(run: Run, *, fit: bool = False):
     :data:`~finite_empc.models.OSCILLATOR_REFINED_ORBIT` (inputs from the dynamics, clipped to the box; the last
     input solved exactly). ``fit=False``: the stored degree-6 ``lambda``
     (:func:`~finite_empc.continuous.storage.oscillator_storage_coefficients`), proven again here (seconds);
-    ``fit=True`` (``--certify``): fitted from scratch (minutes). None without CasADi, or without scipy when fitting.
+    ``fit=True`` (``--certify``): fitted from scratch (minutes; up to 60 cutting-plane rounds), the stored
+    coefficients if that fit ends without a proof (``fitted`` then False). None without CasADi.
     """
     from ..continuous import optimal_periodic_orbit, oscillator_model
     from ..continuous.storage import oscillator_storage_coefficients, storage_function
@@ -144,12 +145,17 @@ def certified_storage(run: Run, *, fit: bool = False):
         return None
     run.say("Fig. optimal_period_length: a polynomial storage (degree 6) for a lower bound on every l^p"
             + (", fitted from scratch" if fit else ", stored coefficients proven again"))
-    try:
-        st = storage_function(m, orbit, coefficients=None if fit else oscillator_storage_coefficients(),
-                              progress=(lambda i, margin, status: run.say(f"  storage round {i}: {status}")) if fit
-                              else None)
-    except ImportError:  # pragma: no cover - scipy is in the refine and test extras
-        return None
+    st = None
+    if fit:
+        try:
+            st = storage_function(m, orbit, progress=lambda i, margin, status: run.say(f"  storage round {i}: {status}"))
+        except ImportError:  # pragma: no cover - scipy is in the refine and test extras
+            st = None
+        if st is None or not st.certified:
+            run.say("  the fit did not complete a proof; proving the stored coefficients instead")
+            fit, st = False, None
+    if st is None:
+        st = storage_function(m, orbit, coefficients=oscillator_storage_coefficients())
     return st.bound, st.l_star, st.gap, st.certified, st.leaves, st.seconds, fit
 
 
