@@ -34,6 +34,7 @@ import numpy as np
 
 from ._polybox import BoxBound, dissipation_polynomial, monomials, prove_lower_bound
 from .certificate import exact_orbit
+from .certify import round_down, round_up
 from .structure import require_structure
 
 __all__ = ["ContinuousStorage", "storage_function", "check_storage", "oscillator_storage_coefficients"]
@@ -112,16 +113,6 @@ def oscillator_storage_coefficients() -> tuple:
 
     data = json.loads(resources.files("finite_empc").joinpath("paper_data", "oscillator_storage.json").read_text())
     return tuple(float.fromhex(v) for v in data["coefficients"])
-
-
-def _down(q: Fraction) -> float:
-    v = float(q)
-    return v if Fraction(v) <= q else math.nextafter(v, -math.inf)
-
-
-def _up(q: Fraction) -> float:
-    v = float(q)
-    return v if Fraction(v) >= q else math.nextafter(v, math.inf)
 
 
 class _Fit:
@@ -378,11 +369,11 @@ def storage_function(model, orbit, *, degree: int = 6, tolerance: float = 1e-9, 
     coefficients, least, leaves, nboxes, complete = last
     if complete:
         proven = c + Fraction(least) if math.isfinite(least) else c
-        bound_f = _down(proven)
-        gap = _up(mean - Fraction(bound_f))
+        bound_f = round_down(proven)
+        gap = round_up(mean - Fraction(bound_f))
     else:
         bound_f, gap = -math.inf, math.inf
-    return ContinuousStorage(bound=bound_f, l_star=_up(mean), period=period, gap=gap,
+    return ContinuousStorage(bound=bound_f, l_star=round_up(mean), period=period, gap=gap,
                              certified=bool(complete and gap <= tolerance), exponents=tuple(exps),
                              coefficients=coefficients, c=c, leaves=leaves, boxes=nboxes, rounds=it,
                              margin=float(m), tolerance=tolerance, seconds=time.perf_counter() - t_start,
@@ -406,10 +397,7 @@ def check_storage(storage: ContinuousStorage, *, max_boxes: int = 10_000_000) ->
     lo, hi = (np.array(v, dtype=float) for v in storage.domain)
     G = np.hstack([storage.structure.A, storage.structure.B])
     g = dissipation_polynomial(storage.structure, storage.exponents, storage.coefficients, storage.c)
-    need = Fraction(storage.bound) - storage.c
-    target = float(need)
-    if Fraction(target) > need:
-        target = math.nextafter(target, -math.inf)
+    target = round_down(Fraction(storage.bound) - storage.c)
     least, _, _, oc, _, _ = prove_lower_bound(BoxBound(g, G), (lo + hi) / 2, (hi - lo) / 2, target,
                                               max_boxes=max_boxes)
     if len(oc):
@@ -417,4 +405,4 @@ def check_storage(storage: ContinuousStorage, *, max_boxes: int = 10_000_000) ->
     proven = storage.c + Fraction(least)
     if proven < Fraction(storage.bound):
         raise CertificateError(f"check_storage: proven {float(proven)!r} < stored bound {storage.bound!r}")
-    return _down(proven)
+    return round_down(proven)
