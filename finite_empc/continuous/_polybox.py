@@ -202,7 +202,7 @@ class BoxBound:
 
 
 def prove_lower_bound(bound: BoxBound, centre, radius, target: float, *, max_boxes: int = 2_000_000,
-                      block: int = 20_000, progress=None):
+                      block: int = 20_000):
     """Branch and bound: a proven ``min g`` over the leaves, or the open boxes where ``target`` failed.
 
     Splits every box whose bound is below ``target`` in half along its
@@ -227,8 +227,6 @@ def prove_lower_bound(bound: BoxBound, centre, radius, target: float, *, max_box
             least = min(least, float(lb[done].min()))
             leaves += int(done.sum())
         zc, r, lb = zc[~done], r[~done], lb[~done]
-        if progress is not None:
-            progress(boxes, leaves, len(zc))
         if not len(zc):
             break
         if boxes + 2 * len(zc) > max_boxes:

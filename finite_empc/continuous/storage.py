@@ -289,7 +289,7 @@ def storage_function(model, orbit, *, degree: int = 6, tolerance: float = 1e-9, 
         without the constant, e.g. :func:`oscillator_storage_coefficients`):
         no fit, only the proof (seconds instead of minutes).
     max_boxes : int
-        Box budget of the final proof (the rounds' proofs use a tenth).
+        Box budget of the final proof (the rounds' proofs use a twentieth).
     seed : int
         Of the samples.
     progress : callable, optional
@@ -357,7 +357,7 @@ def storage_function(model, orbit, *, degree: int = 6, tolerance: float = 1e-9, 
         coefficients = tuple(Fraction(float(v)) for v in a)
         bound = BoxBound(dissipation_polynomial(structure, exps, coefficients, c), G)
         budget = max_boxes if it == rounds else max_boxes // 20
-        least, leaves, nboxes, oc, orad, olb = prove_lower_bound(bound, centre, radius, target, max_boxes=budget)
+        least, leaves, nboxes, oc, _, _ = prove_lower_bound(bound, centre, radius, target, max_boxes=budget)
         last = (coefficients, least, leaves, nboxes, len(oc) == 0)
         if progress is not None:
             progress(it, m, "proved" if len(oc) == 0 else f"{len(oc)} open boxes")
