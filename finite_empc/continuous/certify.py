@@ -11,9 +11,10 @@ rational arithmetic from the stored tree, cuts and duals.
 
 The returned plan meets its constraints exactly: its inputs lie in ``U`` and
 its states, simulated in exact arithmetic with the float64 data, in ``X``.
-When a solver's plan leaves ``X`` by a rounding error it is first nudged: a
-least-norm input correction (inputs on a bound of ``U`` fixed) that puts the
-offending states ``1e-15`` inside ``X``. If that fails it is projected: the
+When a solver's plan leaves ``X`` by a rounding error it is first nudged: the
+least-squares input correction, bounded so that the inputs stay in ``U`` (an
+input on a bound may move inwards), that puts the offending states ``1e-15``
+inside ``X``. If that fails it is projected: the
 least ``max_k |u'_k - u_k|`` (an LP) such that the simulated states keep a
 margin of ``2e-10`` (then ``1e-9``, ... ``1e-7``; HiGHS's feasibility
 tolerance is set to ``1e-10``) inside ``X``, checked exactly.
@@ -44,7 +45,7 @@ TOL = 1e-9
 DEFAULT_TIME_LIMIT = 60.0
 #: Margins tried by the projection into ``X`` (see the module docstring).
 PROJECTION_MARGINS = (2e-10, 1e-9, 1e-8, 1e-7)
-#: The least-norm nudge tried first moves violated states this far inside ``X``.
+#: The nudge tried first moves violated states this far inside ``X``.
 NUDGE = 1e-15
 #: HiGHS's primal feasibility tolerance in the projection LP (below the first margin).
 PROJECTION_FEASIBILITY = 1e-10
@@ -105,12 +106,16 @@ def _input_map(model, x0, N):
 
 
 def _nudge(model, x0, u):
-    """Inputs moved by a least-norm correction so that the exactly simulated states are inside ``X``.
+    """Inputs moved by a least-squares correction so that the exactly simulated states are inside ``X``.
 
     The states that leave ``X`` (or lie within ``NUDGE`` of its boundary) are
-    pushed ``NUDGE`` inside; inputs on a bound of ``U`` stay there. None if
-    that does not give an exactly feasible plan.
+    pushed ``NUDGE`` inside by the least-squares correction that keeps the
+    inputs in ``U`` (a bounded least-squares problem, scipy's ``lsq_linear``,
+    in units of ``NUDGE``: an input on a bound of ``U`` may only move inwards).
+    None if that does not give an exactly feasible plan.
     """
+    from scipy.optimize import lsq_linear
+
     s, N, n, m = model.structure, len(u), model.state_dim, model.input_dim
     _, G = _input_map(model, x0, N)
     lo, hi = np.tile(model.state_lo, N), np.tile(model.state_hi, N)
@@ -127,12 +132,14 @@ def _nudge(model, x0, u):
             elif viol_hi[r] > -NUDGE:
                 rows.append(-G[r]), target.append(max(viol_hi[r], 0.0) + NUDGE)
         flat = u.ravel()
-        free = ~((flat <= np.tile(model.input_lo, N)) | (flat >= np.tile(model.input_hi, N)))
-        if not rows or not free.any():
+        room_lo, room_hi = np.tile(model.input_lo, N) - flat, np.tile(model.input_hi, N) - flat  # <= 0 <= room_hi
+        movable = room_hi > room_lo
+        if not rows or not movable.any():
             return None
-        M = np.array(rows)[:, free]
+        res = lsq_linear(np.array(rows)[:, movable], np.array(target) / NUDGE, method="bvls",
+                         bounds=(room_lo[movable] / NUDGE, room_hi[movable] / NUDGE))
         du = np.zeros_like(flat)
-        du[free] = np.linalg.lstsq(M, np.array(target), rcond=None)[0]
+        du[movable] = res.x * NUDGE
         u = model.clip_input((flat + du).reshape(N, m))
     return None
 

@@ -230,6 +230,35 @@ def test_certified_closed_loop(osc):
         closed_loop(osc, "x0^2", 4, steps=2, check_ties=True)
 
 
+#: A certified plan (undiscounted N = 14 closed loop, tie branch step 22) whose float states leave X by 5e-17:
+#: 24 of its 28 inputs are on a bound of U, and four states on x_1 = -1.
+_AT_BOUNDS_X = ["0x1.737fa7551247cp-1", "0x1.edf01a6a486a2p-2"]
+_AT_BOUNDS_U = [("a", "a"), ("-0x1.79913280c47bdp-4", "a"), ("-0x1.cfb5a296b9cf9p-11", "a"), ("a", "a"), ("-a", "a"),
+                ("-0x1.cfb5a296bc0f2p-11", "a"), ("a", "a"), ("-a", "a"), ("-0x1.cfb5a296ba3eap-11", "a"), ("a", "a"),
+                ("-a", "a"), ("-a", "a"), ("-a", "a"), ("-a", "-a")]
+
+
+def test_exact_plan_moves_inputs_on_bounds_inwards(osc):
+    """The nudge may move an input off its bound of U (inwards): the exactly feasible plan is 1e-15 away, not an
+    LP projection 2e-10 inside X (measured before: 1.5e-10 in the inputs, 2.2e-9 in the cost, which left that
+    step's certified gap at 2.4e-9, above its tolerance)."""
+    from finite_empc.continuous.certify import exact_plan
+
+    a = "0x1.999999999999ap-4"  # 0.1, the bound of U
+    x = np.array([float.fromhex(v) for v in _AT_BOUNDS_X])
+    u = np.array([[float.fromhex(v.replace("a", a) if v in ("a", "-a") else v) for v in row] for row in _AT_BOUNDS_U])
+    w = weights("undiscounted", 14)
+    boxes = (osc.state_lo, osc.state_hi, osc.input_lo, osc.input_hi)
+    value0, viol0 = plan_value(osc.structure, x, u, w, boxes)
+    assert viol0 > 0  # the float plan itself is not exactly feasible
+    inputs, value, projection = exact_plan(osc, x, u, w)
+    assert 0 < projection <= 1e-14
+    assert plan_value(osc.structure, x, inputs, w, boxes)[1] <= 0 and value == plan_value(
+        osc.structure, x, inputs, w, boxes)[0]
+    assert abs(float(value - value0)) <= 1e-13
+    assert ((inputs >= osc.input_lo) & (inputs <= osc.input_hi)).all()
+
+
 def test_infeasible_start_is_proven_infeasible(osc):
     with pytest.raises(InfeasibleError, match="proven infeasible"):
         solve_ocp(osc, [1.0, 1.0], 3, "linear", solver="global")
