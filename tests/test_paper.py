@@ -120,17 +120,26 @@ def test_certified_loops_report(tmp_path, monkeypatch):
     from finite_empc.paper.report import write_report
     from finite_empc.paper.run import Run
 
-    monkeypatch.setattr(certified, "CERTIFY_HORIZONS", range(2, 4))
+    assert [N for N in range(30) if certified._claimed(N)] == list(certified.LONG_HORIZONS["undiscounted"])
+    monkeypatch.setattr(certified, "CERTIFY_HORIZONS", range(2, 3))
+    monkeypatch.setattr(certified, "LONG_HORIZONS", {"undiscounted": (3, 4)})  # as the claim's N = 15, 21, 27
+    monkeypatch.setattr(certified, "_claimed", lambda N: N >= 3)
     monkeypatch.setattr(certified, "CERTIFY_STEPS", 31)
     run = Run(tmp_path, "quick", None)
     study = certified.certified_oscillator(run)
-    assert set(study.results) == {(s, N) for s in ("undiscounted", "linear") for N in (2, 3)}
-    for jtr, jav, gap, undetermined, ok, *_ in study.results.values():
-        assert ok and gap <= 1e-9 and undetermined == ()
-        assert jav == pytest.approx(0.2047, abs=1e-4)  # N = 2, 3: the certified MPC stays at x0^1
+    assert set(study.results) == {("undiscounted", 2), ("linear", 2), ("undiscounted", 3), ("undiscounted", 4)}
+    for (name, N), (jtr, jav, gap, undetermined, ok, *_, leaves) in study.results.items():
+        assert ok and gap <= 1e-9 and (undetermined == () or N == 4)
+        # N = 2, 3: the certified MPC stays at x0^1; undiscounted N = 4 leaves at once (near-ties only later)
+        assert leaves == (None if N < 4 else 0) and (jav == pytest.approx(0.2047, abs=1e-4)) == (N < 4)
+        assert all(t > 0 for t in undetermined)
     text = write_report(run, [study]).read_text()
     assert "Certified continuous closed loops" in text and "confirms the paper" in text
-    assert (tmp_path / "tp_aap_certified.csv").exists()
+    assert "the paper's claim (i)" in text and "none at N = 3: the optimum waits" in text
+    assert "it fails at N = 4: the certified MPC leaves x0^1" in text and "; stays at x0^1 |" in text
+    rows = list(csv.DictReader(open(tmp_path / "tp_aap_certified.csv")))
+    assert {(r["scheme"], r["N"], r["leaves_x0_at"]) for r in rows} >= {("undiscounted", "3", ""),
+                                                                        ("undiscounted", "4", "0")}
 
 
 def test_quick_run_discount_study(quick_run):

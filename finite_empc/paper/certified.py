@@ -1,4 +1,4 @@
-"""``finite-empc paper --certify``: certified continuous closed loops of Figs. 'aap' and 'tp'.
+"""``finite-empc paper --certify``: certified continuous closed loops of Figs. 'aap', 'tp' and 'ss' (``x0^1``).
 
 Every MPC step of every loop is a certified global optimum
 (:func:`finite_empc.continuous.closed_loop` with ``solver="global"``) and
@@ -9,8 +9,16 @@ verdict against the paper; an undetermined step is named. The loops run from
 ``x0^1`` for the horizons :data:`CERTIFY_HORIZONS` of the three schemes, one
 process per core; each stops early once periodic (1e-10) and is then
 continued by its cycle. The certified ``l*`` is that of the certified
-6-periodic orbit. Horizons beyond about 20 (and Fig. 'ss' at ``N = 27``)
-are out of the branch and bound's reach (docs/continuous.md).
+6-periodic orbit.
+
+Beyond ``N = 14`` the study certifies undiscounted MPC at
+:data:`LONG_HORIZONS`, the horizons of the paper's claim (i) (Example
+'Harmonic oscillator'): from ``x0^1`` undiscounted MPC "waits at ``x0^1``
+for all ``N >= 15`` with ``[N]_{p*} = 3``", Fig. 'ss' showing ``N = 27``.
+There one certified solve and its margin suffice when the optimum waits: the
+state stays ``x0^1``, the loop is periodic from step 1. Loops that move at
+horizons beyond about 20 are out of the branch and bound's reach in the
+run's time (docs/continuous.md).
 """
 
 from __future__ import annotations
@@ -19,6 +27,8 @@ import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from ..mpc import PAPER_SCHEMES
 from ._text import number
 from .data import PAPER_P_STAR, PAPER_T0, paper_by_horizon
@@ -26,11 +36,14 @@ from .data import PAPER_P_STAR, PAPER_T0, paper_by_horizon
 if TYPE_CHECKING:
     from .run import Run
 
-__all__ = ["CERTIFY_HORIZONS", "CERTIFY_STEPS", "TIE_DISTANCE", "TIE_TOLERANCE", "CertifiedStudy",
+__all__ = ["CERTIFY_HORIZONS", "LONG_HORIZONS", "CERTIFY_STEPS", "TIE_DISTANCE", "TIE_TOLERANCE", "CertifiedStudy",
            "certified_oscillator", "certified_section"]
 
 #: Horizons of the certified loops (p*-step MPC from p* = 6 on).
 CERTIFY_HORIZONS = range(2, 15)
+#: Further horizons per scheme: the paper's claim (i), undiscounted MPC waits at x0^1 for N >= 15 with [N]_{p*} = 3
+#: (Fig. 'ss' is N = 27).
+LONG_HORIZONS = {"undiscounted": (15, 21, 27)}
 #: Closed-loop steps (J^tr needs T <= 30; the loop stops early once periodic).
 CERTIFY_STEPS = 36
 #: Tie margins: plans whose first input is this far (max norm) from the optimum's ...
@@ -38,10 +51,14 @@ TIE_DISTANCE = 1e-3
 #: ... must cost at least this much more, else the step is undetermined.
 TIE_TOLERANCE = 1e-6
 #: Tie branches followed per loop, over the whole tie tree (the range of J^tr over both branches at every
-#: undetermined step when the tree is complete; a partial range otherwise).
-FOLLOW_TIES = 32
+#: undetermined step when the tree is complete; a partial range otherwise). Measured: undiscounted N = 7 needs 107
+#: (complete, 126 s); every other loop of N <= 14 at most 26.
+FOLLOW_TIES = 128
 #: Seconds per certified solve.
 TIME_LIMIT = 60.0
+#: ... and at the horizons of LONG_HORIZONS (measured at N = 27 with the other core busy: the optimum 207 s, the
+#: margin 740 s for its two half-boxes; N = 21: 34 s and 183 s; N = 15: 7 s and 15 s).
+LONG_TIME_LIMIT = 900.0
 
 _WORK: dict = {}
 
@@ -52,17 +69,22 @@ def _task(task):
 
     disc, apply = _WORK["schemes"][name]
     t = time.perf_counter()
-    cl = closed_loop(oscillator_model(), "x0^1", N, disc, CERTIFY_STEPS, apply=apply, solver="global",
+    model = oscillator_model()
+    limit = TIME_LIMIT if N in CERTIFY_HORIZONS else LONG_TIME_LIMIT
+    cl = closed_loop(model, "x0^1", N, disc, CERTIFY_STEPS, apply=apply, solver="global",
                      check_ties=True, tie_distance=TIE_DISTANCE, tie_tolerance=TIE_TOLERANCE, stop_periodic=1e-10,
-                     time_limit=TIME_LIMIT, l_star=_WORK["l_star"], shift=True, follow_ties=FOLLOW_TIES)
+                     time_limit=limit, l_star=_WORK["l_star"], shift=True, follow_ties=FOLLOW_TIES)
     jav = cl.average_cost(PAPER_P_STAR) - _WORK["l_star"]
     lo, hi = cl.transient_range(PAPER_T0, PAPER_P_STAR)
     tree = (cl, *cl.branches)  # a verdict on the tree needs every step of every branch certified
     gaps = [b.worst_gap for b in tree if b.worst_gap is not None]
     values = tuple(sorted({round(b.transient_performance(PAPER_T0, PAPER_P_STAR), 12) for b in tree}))
+    away = np.flatnonzero(np.abs(cl.states - model.initial_states["x0^1"]).max(axis=1) > 1e-9)
+    leaves_at = int(away[0]) - 1 if len(away) else None  # the step whose input leaves x0^1; None: stays there
     return (cl.transient_performance(PAPER_T0, PAPER_P_STAR), jav, max(gaps) if gaps else None,
             tuple(cl.undetermined), all(r.certified for b in tree for r in b.records), len(cl.records),
-            cl.periodic_from, time.perf_counter() - t, (lo, hi, len(cl.branches), cl.tie_tree_complete, values))
+            cl.periodic_from, time.perf_counter() - t, (lo, hi, len(cl.branches), cl.tie_tree_complete, values),
+            leaves_at)
 
 
 @dataclass(frozen=True)
@@ -73,8 +95,8 @@ class CertifiedStudy:
     l_star_bound: float
     elapsed: float
     results: dict  # (scheme, N) -> (J^tr, J_av - l*, worst gap, undetermined, certified, solves, periodic_from, s,
-    #                  (least J^tr, largest J^tr, tie branches followed, tie tree complete, the tree's J^tr values));
-    #                  worst gap and certified over the loop and all its branches
+    #                  (least J^tr, largest J^tr, tie branches followed, tie tree complete, the tree's J^tr values),
+    #                  the step that leaves x0^1 or None); worst gap and certified over the loop and all its branches
     paper_tp: dict
     paper_aap: dict
 
@@ -88,10 +110,12 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
     orbit = optimal_periodic_orbit(oscillator_model(), PAPER_P_STAR, solver="global", seeds=[OSCILLATOR_REFINED_ORBIT])
     schemes = {name: (disc, PAPER_P_STAR if apply == "p*" else apply) for name, disc, apply in PAPER_SCHEMES}
     tasks = [(name, N) for name in schemes for N in CERTIFY_HORIZONS if N >= schemes[name][1]]
+    tasks += [(name, N) for name, Ns in LONG_HORIZONS.items() for N in Ns]
     tasks.sort(key=lambda t: -t[1])
     jobs = run.workers(len(tasks))
-    run.say(f"certified closed loops: {len(tasks)} loops (N = {CERTIFY_HORIZONS.start}..{CERTIFY_HORIZONS.stop - 1}, "
-            f"every step and its tie margin certified) on {jobs} process(es)")
+    longer = ", ".join(f"{name} N = {', '.join(map(str, Ns))}" for name, Ns in LONG_HORIZONS.items())
+    run.say(f"certified closed loops: {len(tasks)} loops (N = {CERTIFY_HORIZONS.start}..{CERTIFY_HORIZONS.stop - 1}"
+            f"{'; ' + longer if longer else ''}; every step and its tie margin certified) on {jobs} process(es)")
     _WORK.update(schemes=schemes, l_star=orbit.l_star)
     try:
         out = dict(zip(tasks, run.map(_task, tasks, jobs, "certified closed loops", "loops")))
@@ -101,13 +125,19 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
     rows = []
     for (name, N), v in sorted(out.items()):
         rows.append((name, N, v[0], tp[name].get(N), v[1], aap[name].get(N), v[2], " ".join(map(str, v[3])),
-                     v[4], v[5], v[6], v[7], v[8][0], v[8][1], v[8][2], v[8][3], " ".join(map(repr, v[8][4]))))
+                     v[4], v[5], v[6], v[7], v[8][0], v[8][1], v[8][2], v[8][3], " ".join(map(repr, v[8][4])), v[9]))
     run.write_csv("tp_aap_certified.csv", ["scheme", "N", "Jtr_certified", "Jtr_paper", "Jav_minus_lstar_certified",
                                            "Jav_paper", "worst_gap", "undetermined_steps", "all_certified", "solves",
                                            "periodic_from", "seconds", "Jtr_branches_min", "Jtr_branches_max",
-                                           "tie_branches", "tie_tree_complete", "Jtr_tree_values"], rows)
+                                           "tie_branches", "tie_tree_complete", "Jtr_tree_values", "leaves_x0_at"],
+                  rows)
     return CertifiedStudy(l_star=orbit.l_star, l_star_bound=orbit.bound, elapsed=time.perf_counter() - t0,
                           results=out, paper_tp=tp, paper_aap=aap)
+
+
+def _claimed(N: int) -> bool:
+    """Whether the paper's claim (i) covers horizon ``N``: ``N >= 15`` and ``[N]_{p*} = 3``."""
+    return N >= 15 and N % PAPER_P_STAR == 3
 
 
 def certified_section(f: CertifiedStudy) -> tuple:
@@ -115,7 +145,7 @@ def certified_section(f: CertifiedStudy) -> tuple:
 
     lines, diffs = [], []
     for (name, N), v in sorted(f.results.items()):
-        jtr, jav, gap, undetermined, certified, solves, periodic, secs, (lo, hi, nb, complete, values) = v
+        jtr, jav, gap, undetermined, certified, solves, periodic, secs, (lo, hi, nb, complete, values), leaves = v
         ptr, pav = f.paper_tp[name].get(N), f.paper_aap[name].get(N)
         tol = 5e-4 * max(1.0, abs(ptr)) if ptr is not None else 0.0
         if not certified:
@@ -145,8 +175,23 @@ def certified_section(f: CertifiedStudy) -> tuple:
             verdict = f"differs from the paper by {jtr - ptr:+.2e}: the paper's loop is not the optimal MPC"
             diffs.append(f"Fig. 'tp', {name} N = {N} (certified, determined at every step): J^tr = {jtr:.6f}, "
                          f"the paper {ptr:.6f}.")
+        if leaves is None:
+            verdict += "; stays at x0^1"
         lines.append(f"| {name} | {N} | {jtr:.6f} | {number(ptr)} | {jav:.3e} | {number(pav)} | {gap:.1e} | {verdict} | "
                      f"{solves} | {'-' if periodic is None else periodic} | {secs:.0f} |")
+    claim = {N: v for (name, N), v in f.results.items() if name == "undiscounted" and _claimed(N)}
+    if claim:
+        # held: every step certified and determined, never leaves; failed: certified and determined up to leaving
+        held = sorted(N for N, v in claim.items() if v[4] and not v[3] and v[9] is None)
+        failed = sorted(N for N, v in claim.items() if v[4] and v[9] is not None and all(t > v[9] for t in v[3]))
+        open_ = sorted(set(claim) - set(held) - set(failed))
+        diffs.append("Fig. 'ss' from x0^1 and the paper's claim (i) (undiscounted MPC waits at x0^1 for N >= 15 with "
+                     f"[N]_{PAPER_P_STAR} = 3), certified: "
+                     + "; ".join(part for part in (
+                         f"none at N = {', '.join(map(str, held))}: the optimum waits, every plan leaving costs more, "
+                         "the loop stays at x0^1, as the paper says" if held else "",
+                         f"it fails at N = {', '.join(map(str, failed))}: the certified MPC leaves x0^1" if failed else "",
+                         f"undetermined at N = {', '.join(map(str, open_))}" if open_ else "") if part) + ".")
     return diffs, (
         "## Certified continuous closed loops (`--certify`)\n\n"
         f"Every MPC step a certified global optimum (gap <= 1e-9, bound proven in exact arithmetic) and every "
@@ -155,7 +200,9 @@ def certified_section(f: CertifiedStudy) -> tuple:
         f"plan's first input, then MPC again, forking again), and a verdict is given on the tree's J^tr values only "
         f"when every undetermined step of the tree was followed (one near-tie plan per step: further tied inputs, if "
         f"any, are not searched for); J^tr agrees with the paper when within 5e-4 "
-        f"relative, its printed precision). {CERTIFY_STEPS} steps from x0^1 (or until "
+        f"relative, its printed precision). The loops at N > {CERTIFY_HORIZONS.stop - 1} are the paper's claim (i) "
+        f"(the searches get {LONG_TIME_LIMIT:.0f} s instead of {TIME_LIMIT:.0f} s). {CERTIFY_STEPS} steps from x0^1 "
+        "(or until "
         f"periodic to 1e-10, then the cycle), J^tr against the certified l* = {f.l_star:.10f} (bound "
         f"{f.l_star_bound:.10f}). Time {f.elapsed:.0f} s.\n\n"
         "| scheme | N | J^tr | paper | J_av - l* | paper | worst gap | verdict | solves | periodic from | s |\n"

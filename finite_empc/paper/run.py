@@ -173,8 +173,10 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         Progress messages (stderr by default).
     certify : bool
         Also run the certified continuous closed loops of Figs. 'aap' and
-        'tp' (:mod:`finite_empc.paper.certified`; minutes) and the certified
-        ``l^p`` up to 14 (measured: all certified, p = 14 in 142 s, near its 120 s search limit).
+        'tp' (:mod:`finite_empc.paper.certified`; minutes; N = 2..14, and
+        undiscounted N = 15, 21, 27 for the paper's claim that MPC waits at
+        ``x0^1``, Fig. 'ss') and the certified ``l^p`` up to 14 (measured: all
+        certified, p = 14 in 142 s, near its 120 s search limit).
 
     Returns
     -------
