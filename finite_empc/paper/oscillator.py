@@ -131,8 +131,9 @@ def certified_storage(run: Run, *, fit: bool = False):
     :data:`~finite_empc.models.OSCILLATOR_REFINED_ORBIT` (inputs from the dynamics, clipped to the box; the last
     input solved exactly). ``fit=False``: the stored degree-6 ``lambda``
     (:func:`~finite_empc.continuous.storage.oscillator_storage_coefficients`), proven again here (seconds);
-    ``fit=True`` (``--certify``): fitted from scratch (minutes; up to 60 cutting-plane rounds), the stored
-    coefficients if that fit ends without a proof (``fitted`` then False). None without CasADi.
+    ``fit=True`` (the run setting ``"storage_fit"``; neither the default run nor ``--certify`` sets it): fitted
+    from scratch (minutes; up to 60 cutting-plane rounds), the stored coefficients if that fit ends without a
+    proof (``fitted`` then False). None without CasADi.
     """
     from ..continuous import optimal_periodic_orbit, oscillator_model
     from ..continuous.storage import oscillator_storage_coefficients, storage_function

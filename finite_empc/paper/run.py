@@ -192,7 +192,9 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         from .certified import certified_oscillator
         from .discounts import certified_discounts
 
-        run.settings = {**run.settings, "certified_periods": range(1, 15), "storage_fit": True}
+        # the storage's stored coefficients are proven again as in the default run: a fit from scratch adds about
+        # 5 minutes (measured: 12 rounds, 306 s in a --certify run) and no new bound (benchmarks/bench_storage.py --fit)
+        run.settings = {**run.settings, "certified_periods": range(1, 15)}
         steps += [certified_oscillator, certified_discounts]
     findings = [step(run) for step in steps]
     report = write_report(run, findings)
