@@ -10,8 +10,9 @@ On ``[lo, hi]`` the convex envelope of ``x^3`` is
 Its outer linearisation is a set of *cuts* ``z >= a + b x``: the secant and
 tangents ``3 t^2 x - 2 t^3`` at points ``t`` of the convex part. A cut is
 stored by the points that define it (``("tangent", t)`` or ``("secant", p,
-q)``, floats), so its exact coefficients are recomputed in ``Fraction`` s by
-:func:`exact_cut`, and :func:`cut_is_valid` proves in exact arithmetic that it
+q)``, floats), so its exact coefficients are recomputed in exact rationals by
+:func:`exact_cut` (``_Q``: ``gmpy2.mpq`` where installed, else ``Fraction``;
+the same values), and :func:`cut_is_valid` proves in exact arithmetic that it
 lies below ``x^3`` on the interval:
 
 * ``x^3 - (3 t^2 x - 2 t^3) = (x - t)^2 (x + 2 t) >= 0`` for ``x >= -2 t``;
@@ -28,6 +29,11 @@ import math
 from fractions import Fraction
 
 import numpy as np
+
+try:  # exact rationals in C for the certificate check (the same values as Fraction, 14x faster per operation)
+    from gmpy2 import mpq as _Q
+except ImportError:  # pragma: no cover - gmpy2 is in the refine and test extras
+    _Q = Fraction
 
 __all__ = ["envelope_cuts", "tangent", "exact_cut", "cut_is_valid", "cut_coefficients", "convex_from",
            "envelope_value"]
@@ -84,9 +90,9 @@ def cut_coefficients(cut) -> tuple:
 def exact_cut(cut) -> tuple:
     """``(a, b)`` of the cut in exact rational arithmetic (from its defining float points)."""
     if cut[0] == "tangent":
-        t = Fraction(cut[1])
+        t = _Q(cut[1])
         return -2 * t ** 3, 3 * t * t
-    p, q = Fraction(cut[1]), Fraction(cut[2])
+    p, q = _Q(cut[1]), _Q(cut[2])
     b = q * q + p * q + p * p
     return p ** 3 - b * p, b
 
@@ -95,10 +101,10 @@ def cut_is_valid(cut, lo: Fraction, hi: Fraction) -> bool:
     """Whether ``a + b x <= x^3`` on ``[lo, hi]``, proven exactly (see the module docstring)."""
     kind = cut[0]
     if kind == "tangent" and len(cut) == 2:
-        t = Fraction(cut[1])
+        t = _Q(cut[1])
         return lo >= -2 * t or lo == hi == t
     if kind == "secant" and len(cut) == 3:
-        p, q = Fraction(cut[1]), Fraction(cut[2])
+        p, q = _Q(cut[1]), _Q(cut[2])
         return p <= lo and p < q and (q == -p / 2 or (q >= hi and 2 * q <= -p))
     return False
 

@@ -24,10 +24,14 @@ intervals of ``x_j(1..N-1)``:
   with ``r = c - A_eq^T lam - A_cut^T nu``, for *any* ``lam`` and ``nu <= 0``
   (positive entries of ``nu`` are treated as 0).
 
-:func:`check_certificate` recomputes all of this in ``Fraction`` s and returns
-the proven bound, the least leaf bound; it raises
-:class:`~finite_empc.errors.CertificateError` if any part fails. A solver's
-claim enters nowhere: the duals only choose which valid inequality is summed.
+:func:`check_certificate` recomputes all of this in exact rational arithmetic
+and returns the proven bound, the least leaf bound, as a ``Fraction``; it
+raises :class:`~finite_empc.errors.CertificateError` if any part fails. A
+solver's claim enters nowhere: the duals only choose which valid inequality is
+summed. The rationals of the check are ``gmpy2.mpq`` where gmpy2 is installed
+(the ``refine`` and ``test`` extras; GMP in C, measured 14x faster per
+operation than ``Fraction``, whose normalisation dominated the check) and
+``Fraction`` otherwise: one code path, the same exact values.
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ from fractions import Fraction
 import numpy as np
 
 from ..errors import CertificateError
-from ._envelope import cut_is_valid, exact_cut
+from ._envelope import _Q, cut_is_valid, exact_cut
 
 __all__ = ["Certificate", "Leaf", "Split", "check_certificate", "exact_orbit", "exact_states", "phase_box",
            "plan_value", "reach_hull"]
@@ -148,8 +152,13 @@ def phase_box(lo, hi) -> tuple:
     return [lo[0]] + [max(v, lo[0]) for v in lo[1:]], [min(hi)] + hi[1:]
 
 
-def _F(a) -> list:
-    return [[Fraction(float(v)) for v in row] for row in np.atleast_2d(a)]
+def _F(a, number=Fraction) -> list:
+    return [[number(float(v)) for v in row] for row in np.atleast_2d(a)]
+
+
+def _fraction(v):
+    """A rational of the check (``_Q``) as a ``Fraction`` (``inf`` stays ``inf``)."""
+    return v if isinstance(v, (Fraction, float)) else Fraction(int(v.numerator), int(v.denominator))
 
 
 def _matvec(M, v):
@@ -288,18 +297,18 @@ def _leaf_bound(cert, A, B, Ax0, const, lo, hi, leaf: Leaf, where: str) -> Fract
     lam = np.asarray(leaf.lam, dtype=float)
     if lam.shape != (N, n) or not np.all(np.isfinite(lam)):
         raise CertificateError(f"{where}: lam must be a finite ({N}, {n}) array, got shape {lam.shape}")
-    L = [[Fraction(float(v)) for v in row] for row in lam]
+    L = [[_Q(float(v)) for v in row] for row in lam]
     nu_all = np.asarray(leaf.nu, dtype=float).ravel()
     cuts = [(k, c) for k in sorted(leaf.cuts) for c in leaf.cuts[k]]
     if nu_all.size != len(cuts) or not np.all(np.isfinite(nu_all)):
         raise CertificateError(f"{where}: nu must hold one finite multiplier per cut ({len(cuts)}), got {nu_all.size}")
-    scale = Fraction(float(cert.scale))
+    scale = _Q(float(cert.scale))
     periodic = cert.periodic
     terms = range(0, N) if periodic else range(1, N)  # the k with a cubic term (and an interval)
     xs = range(0, N) if periodic else range(1, N + 1)  # the state variables x_k
-    total = const if periodic else const + sum((L[0][i] * Ax0[i] for i in range(n)), Fraction(0))
-    rx = {k: [Fraction(0)] * n for k in xs}  # reduced costs of x_k from the cut rows
-    rz = {k: Fraction(cert.weights[k]) * scale for k in terms}  # of z_k
+    total = const if periodic else const + sum((L[0][i] * Ax0[i] for i in range(n)), _Q(0))
+    rx = {k: [_Q(0)] * n for k in xs}  # reduced costs of x_k from the cut rows
+    rz = {k: _Q(cert.weights[k]) * scale for k in terms}  # of z_k
     if leaf.sigma is not None:  # the phase rows x_j(0) - x_j(k) <= 0 (right-hand side 0: no constant)
         if not cert.phase_fixed:
             raise CertificateError(f"{where}: phase multipliers sigma, but the certificate is not phase_fixed")
@@ -308,7 +317,7 @@ def _leaf_bound(cert, A, B, Ax0, const, lo, hi, leaf: Leaf, where: str) -> Fract
             raise CertificateError(f"{where}: sigma must hold one finite multiplier per phase row ({N - 1}), "
                                    f"got {sigma.size}")
         for k, v in enumerate(sigma.tolist(), start=1):
-            s = min(Fraction(v), Fraction(0))
+            s = min(_Q(v), _Q(0))
             rx[0][j] -= s
             rx[k][j] += s
     for (k, cut), v in zip(cuts, nu_all):
@@ -317,7 +326,7 @@ def _leaf_bound(cert, A, B, Ax0, const, lo, hi, leaf: Leaf, where: str) -> Fract
         if not cut_is_valid(cut, lo[k], hi[k]):
             raise CertificateError(f"{where}: cut {cut!r} is not below x^3 on [{float(lo[k])!r}, {float(hi[k])!r}] "
                                    f"(k={k})")
-        nu = min(Fraction(float(v)), Fraction(0))
+        nu = min(_Q(float(v)), _Q(0))
         if nu:
             a, b = exact_cut(cut)
             total -= nu * a
@@ -328,20 +337,20 @@ def _leaf_bound(cert, A, B, Ax0, const, lo, hi, leaf: Leaf, where: str) -> Fract
             # x_k is the next state of dynamics row k - 1 (mod N for a lap) and the current state of row k
             r = rx[k][i] - L[(k - 1) % N][i]
             if periodic or k <= N - 1:
-                r += sum((A[q][i] * L[k][q] for q in range(n)), Fraction(0))
+                r += sum((A[q][i] * L[k][q] for q in range(n)), _Q(0))
             if i == j and k in terms:
                 blo, bhi = lo[k], hi[k]
             else:
-                blo, bhi = Fraction(float(cert.state_lo[i])), Fraction(float(cert.state_hi[i]))
+                blo, bhi = _Q(float(cert.state_lo[i])), _Q(float(cert.state_hi[i]))
             total += min(r * blo, r * bhi)
-    ulo = [Fraction(float(v)) for v in cert.input_lo]
-    uhi = [Fraction(float(v)) for v in cert.input_hi]
-    first = (ulo, uhi) if cert.first_lo is None else ([Fraction(float(v)) for v in cert.first_lo],
-                                                      [Fraction(float(v)) for v in cert.first_hi])
+    ulo = [_Q(float(v)) for v in cert.input_lo]
+    uhi = [_Q(float(v)) for v in cert.input_hi]
+    first = (ulo, uhi) if cert.first_lo is None else ([_Q(float(v)) for v in cert.first_lo],
+                                                      [_Q(float(v)) for v in cert.first_hi])
     for k in range(N):
         lo_u, hi_u = first if k == 0 else (ulo, uhi)
         for i in range(m):
-            r = sum((B[q][i] * L[k][q] for q in range(n)), Fraction(0))
+            r = sum((B[q][i] * L[k][q] for q in range(n)), _Q(0))
             total += min(r * lo_u[i], r * hi_u[i])
     for k in terms:
         total += min(rz[k] * lo[k] ** 3, rz[k] * hi[k] ** 3)
@@ -363,7 +372,7 @@ def check_certificate(cert: Certificate) -> Fraction:
     if not isinstance(cert, Certificate):
         raise TypeError(f"cert: expected a Certificate, got {type(cert).__name__}")
     N, j = cert.horizon, cert.coordinate
-    A, B = _F(cert.A), _F(cert.B)
+    A, B = _F(cert.A, _Q), _F(cert.B, _Q)
     weights = [Fraction(w) for w in cert.weights]
     if any(w < 0 for w in weights):
         raise CertificateError("weights: the envelope bound needs w_N(k) >= 0 for every k")
@@ -381,8 +390,8 @@ def check_certificate(cert: Certificate) -> Fraction:
                 or np.any(b > cert.input_hi) or np.any(a > b):
             raise CertificateError("first_lo, first_hi: expected a nonempty sub-box of U")
     xlo, xhi = Fraction(float(cert.state_lo[j])), Fraction(float(cert.state_hi[j]))
-    lo = {k: Fraction(float(v)) for k, v in zip(terms, cert.root_lo)}
-    hi = {k: Fraction(float(v)) for k, v in zip(terms, cert.root_hi)}
+    lo = {k: _Q(float(v)) for k, v in zip(terms, cert.root_lo)}
+    hi = {k: _Q(float(v)) for k, v in zip(terms, cert.root_hi)}
     if cert.periodic:  # every x_k is free in X
         hull = [(xlo, xhi)] * len(terms)
     else:
@@ -413,7 +422,7 @@ def check_certificate(cert: Certificate) -> Fraction:
                 best = math.inf if best is None else best  # no lap of the fixed phase lies in this box
                 continue
         if isinstance(node, Split):
-            k, s = node.k, Fraction(float(node.point))
+            k, s = node.k, _Q(float(node.point))
             if not (k in terms and lo_i[k] <= s <= hi_i[k]):
                 raise CertificateError(f"{where}: split of x_{j}({node.k}) at {node.point!r} outside its interval")
             stack.append((node.left, lo_i, {**hi_i, k: s}))
@@ -426,4 +435,4 @@ def check_certificate(cert: Certificate) -> Fraction:
     claimed = float(cert.bound)
     if math.isnan(claimed) or (claimed != -math.inf and best < Fraction(claimed)):
         raise CertificateError(f"the leaves prove {float(best)!r}, less than the claimed bound {cert.bound!r}")
-    return best
+    return _fraction(best)

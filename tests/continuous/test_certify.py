@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from finite_empc.continuous import oscillator_model, solve_ocp
+from finite_empc.continuous import optimal_periodic_orbit, oscillator_model, solve_ocp
 from finite_empc.continuous._envelope import cut_is_valid, envelope_cuts, exact_cut
 from finite_empc.continuous.certificate import Leaf, Split, check_certificate, plan_value, reach_hull
 from finite_empc.continuous.examples import growth_model
@@ -121,6 +121,27 @@ def _tamper(cert, index, **changes):
     nodes = list(cert.nodes)
     nodes[index] = dataclasses.replace(nodes[index], **changes)
     return dataclasses.replace(cert, nodes=tuple(nodes))
+
+
+def test_checker_gives_the_same_exact_bound_with_fractions(plan8, monkeypatch):
+    """The check's rationals (gmpy2's mpq where installed) give the very same Fraction as Python's Fraction, and the
+    same rejection of a tampered certificate."""
+    from finite_empc.continuous import _envelope, certificate
+
+    pytest.importorskip("gmpy2")
+    lap = optimal_periodic_orbit(oscillator_model(), 4, solver="global")
+    certs = [plan8.certificate, lap.certificate]
+    fast = [check_certificate(c) for c in certs]
+    bad = dataclasses.replace(plan8.certificate, bound=float(fast[0]) + 1e-6)
+    with pytest.raises(CertificateError) as fast_error:
+        check_certificate(bad)
+    monkeypatch.setattr(certificate, "_Q", Fraction)
+    monkeypatch.setattr(_envelope, "_Q", Fraction)
+    slow = [check_certificate(c) for c in certs]
+    assert all(type(b) is Fraction for b in fast + slow) and fast == slow
+    with pytest.raises(CertificateError) as slow_error:
+        check_certificate(bad)
+    assert str(fast_error.value) == str(slow_error.value)
 
 
 def test_checker_rejects_tampered_certificates(plan8):
