@@ -33,6 +33,14 @@ def test_quick_run_writes_every_file(quick_run):
         assert fig in report, fig
 
 
+def test_quick_run_csv_cells_are_plain_numbers(quick_run):
+    """No cell carries a numpy repr (numpy >= 2 writes ``np.float64(0.1)`` for repr); Fig. 'ss' states parse."""
+    for path in quick_run.glob("*.csv"):
+        assert "np." not in path.read_text(), path.name
+    rows = list(csv.DictReader(open(quick_run / "ss.csv")))
+    assert rows and all(abs(float(r["x1"])) <= 1 and abs(float(r["x2"])) <= 1 for r in rows)
+
+
 def test_quick_run_motivating_numbers_exact(quick_run):
     with open(quick_run / "fig_motiv_exmp.csv") as f:
         rows = list(csv.DictReader(f))

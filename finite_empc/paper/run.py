@@ -17,6 +17,8 @@ import time
 from fractions import Fraction
 from pathlib import Path
 
+import numpy as np
+
 from .._args import check_choice
 from .data import PAPER_HORIZONS, PAPER_P_STAR
 from .discounts import discount_study
@@ -149,10 +151,13 @@ class Run:
 
 
 def _csv_value(v):
+    """A CSV cell: a Fraction as ``p/q``, a float (numpy's too) as its shortest repr, a numpy scalar as its value."""
     if isinstance(v, Fraction):
         return str(v)
-    if isinstance(v, float):
-        return repr(v)
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))  # numpy >= 2: repr(np.float64(0.1)) is "np.float64(0.1)"
+    if isinstance(v, np.generic):
+        return v.item()
     return v
 
 
