@@ -133,6 +133,7 @@ def test_certified_loops_report(tmp_path, monkeypatch):
     monkeypatch.setattr(certified, "LONG_HORIZONS", {"undiscounted": (3, 4)})  # as the claim's N = 15, 21, 27
     monkeypatch.setattr(certified, "_claimed", lambda N: N >= 3)
     monkeypatch.setattr(certified, "CERTIFY_STEPS", 31)
+    monkeypatch.setattr(certified, "SS_HORIZON", 3)  # the paper's x0^2 loop is the certified MPC's at N = 3
     run = Run(tmp_path, "quick", None)
     study = certified.certified_oscillator(run)
     assert set(study.results) == {("undiscounted", 2), ("linear", 2), ("undiscounted", 3), ("undiscounted", 4)}
@@ -148,6 +149,11 @@ def test_certified_loops_report(tmp_path, monkeypatch):
     rows = list(csv.DictReader(open(tmp_path / "tp_aap_certified.csv")))
     assert {(r["scheme"], r["N"], r["leaves_x0_at"]) for r in rows} >= {("undiscounted", "3", ""),
                                                                         ("undiscounted", "4", "0")}
+    check = study.ss_checks["x0^2"]
+    assert check.verdict == "confirmed" and (check.periodic_from, check.period) == (6, 6)
+    assert "Fig. 'ss' from x0^2, certified (undiscounted N = 3" in text and "confirms the paper (trapped)" in text
+    steps = list(csv.DictReader(open(tmp_path / "ss_certified_x02.csv")))
+    assert [r["verdict"] for r in steps] == ["agrees"] * 6 and float(steps[0]["u1_certified"]) == -0.1
 
 
 def test_quick_run_discount_study(quick_run):

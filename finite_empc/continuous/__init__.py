@@ -39,6 +39,9 @@ Example 'Economic growth'):
   re-proves one.
 * :func:`loop_sweep` (``sweep.py``): many closed loops through a
   ``concurrent.futures`` executor (a process pool, or a dask cluster).
+* :func:`verify_closed_loop` (``verify.py``): whether a claimed closed loop
+  (a paper's figure, a local loop) is the MPC's, one certified optimum and
+  tie margin per step of the candidate, the steps in parallel.
 * :func:`discount_sweep` (``discounts.py``): the discount study (``J_av - l*``,
   ``J^tr``) of continuous closed loops for many discounts and horizons, in a
   :class:`~finite_empc.mpc.DiscountSweep`.
@@ -62,9 +65,10 @@ from .results import ContinuousClosedLoop, StepRecord
 from .steady import SteadyState, SteadyStateError, mpc_steady_state
 from .storage import ContinuousStorage, check_storage, storage_function
 from .sweep import loop_sweep
+from .verify import LoopCheck, StepCheck, verify_closed_loop
 
 __all__ = ["ContinuousModel", "oscillator_model", "growth_model", "oscillator_matrices", "solve_ocp", "Plan",
            "clear_cache", "optimal_periodic_orbit", "PeriodicOrbit", "closed_loop", "ContinuousClosedLoop",
            "StepRecord", "grid_seeds", "GridSeeds", "mpc_steady_state", "SteadyState", "SteadyStateError",
            "loop_sweep", "discount_sweep", "orbit_costs", "PeriodCosts", "storage_function", "check_storage",
-           "ContinuousStorage"]
+           "ContinuousStorage", "verify_closed_loop", "LoopCheck", "StepCheck"]

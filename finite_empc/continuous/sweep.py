@@ -14,10 +14,7 @@ that unpicklable options (a seeding grid and its DP solutions) work there too.
 
 from __future__ import annotations
 
-import multiprocessing
-import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
-
+from ._executor import run_tasks
 from .loop import closed_loop
 from .model import ContinuousModel
 from .results import ContinuousClosedLoop
@@ -28,33 +25,9 @@ __all__ = ["loop_sweep"]
 TASK_KEYS = ("x0", "horizon", "discount", "steps", "apply", "solution")
 
 
-#: A forked worker's tasks (set in the worker by :func:`_receive`, the pool's initializer).
-_FORKED: list = []
-
-
-def _receive(work):
-    _FORKED[:] = work
-
-
 def _one(args):
     model, task, options = args
     return closed_loop(model, **task, **options)
-
-
-def _forked(i: int):
-    return _one(_FORKED[i])
-
-
-def _run(executor, fn, items, progress) -> list:
-    """``[fn(x) for x in items]`` on ``executor``, in order; ``progress(done, total)`` after each finished one."""
-    if progress is None:
-        return list(executor.map(fn, items))
-    futures = {executor.submit(fn, x): i for i, x in enumerate(items)}
-    out = [None] * len(items)
-    for done, future in enumerate(as_completed(futures), 1):
-        out[futures[future]] = future.result()
-        progress(done, len(items))
-    return out
 
 
 def loop_sweep(model: ContinuousModel, tasks, *, executor=None, progress=None, **options) -> list[ContinuousClosedLoop]:
@@ -118,15 +91,4 @@ def loop_sweep(model: ContinuousModel, tasks, *, executor=None, progress=None, *
             raise ValueError(f"tasks[{i}]: " + (f"missing {', '.join(missing)}" if missing else
                                                 f"unknown keys {', '.join(unknown)} (allowed: {', '.join(TASK_KEYS)})"))
     work = [(model, task, options) for task in tasks]
-    if progress is not None and not callable(progress):
-        raise TypeError(f"progress: expected a callable progress(done, total), got {type(progress).__name__}")
-    if executor is not None:
-        return _run(executor, _one, work, progress)
-    jobs = max(1, min(len(work), os.cpu_count() or 1))
-    if "fork" not in multiprocessing.get_all_start_methods():
-        with ProcessPoolExecutor(jobs) as pool:
-            return _run(pool, _one, work, progress)
-    # under fork a worker's initargs are inherited, not pickled: each pool gets its own work, no shared global
-    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork"), initializer=_receive,
-                             initargs=(work,)) as pool:
-        return _run(pool, _forked, list(range(len(work))), progress)
+    return run_tasks(_one, work, executor=executor, progress=progress)

@@ -1,4 +1,4 @@
-"""``finite-empc paper --certify``: certified continuous closed loops of Figs. 'aap', 'tp' and 'ss' (``x0^1``).
+"""``finite-empc paper --certify``: certified continuous closed loops of Figs. 'aap', 'tp' and 'ss'.
 
 Every MPC step of every loop is a certified global optimum
 (:func:`finite_empc.continuous.closed_loop` with ``solver="global"``) and
@@ -19,6 +19,12 @@ There one certified solve and its margin suffice when the optimum waits: the
 state stays ``x0^1``, the loop is periodic from step 1. Loops that move at
 horizons beyond about 20 are out of the branch and bound's reach in the
 run's time (docs/continuous.md).
+
+Fig. 'ss' from ``x0^2`` (:data:`SS_CHECKS`) is the paper's loop checked
+against the certified MPC (:func:`finite_empc.continuous.verify_closed_loop`):
+its inputs, recovered from the printed states (``x(t+1) = A x(t) + B u(t)``,
+least squares) and projected into ``U``, give the candidate loop; each of its
+states up to the cycle gets a certified ``N = 27`` optimum and tie margin.
 """
 
 from __future__ import annotations
@@ -31,13 +37,13 @@ import numpy as np
 
 from ..mpc import PAPER_SCHEMES
 from ._text import number
-from .data import PAPER_P_STAR, PAPER_T0, paper_by_horizon
+from .data import PAPER_P_STAR, PAPER_SS_HORIZON, PAPER_T0, paper_by_horizon, paper_series
 
 if TYPE_CHECKING:
     from .run import Run
 
-__all__ = ["CERTIFY_HORIZONS", "LONG_HORIZONS", "CERTIFY_STEPS", "TIE_DISTANCE", "TIE_TOLERANCE", "CertifiedStudy",
-           "certified_oscillator", "certified_section"]
+__all__ = ["CERTIFY_HORIZONS", "LONG_HORIZONS", "CERTIFY_STEPS", "SS_CHECKS", "TIE_DISTANCE", "TIE_TOLERANCE",
+           "CertifiedStudy", "certified_oscillator", "certified_section", "paper_loop_inputs"]
 
 #: Horizons of the certified loops (p*-step MPC from p* = 6 on).
 CERTIFY_HORIZONS = range(2, 15)
@@ -59,6 +65,12 @@ TIME_LIMIT = 60.0
 #: ... and at the horizons of LONG_HORIZONS (measured at N = 27 with the other core busy: the optimum 207 s, the
 #: margin 740 s for its two half-boxes; N = 21: 34 s and 183 s; N = 15: 7 s and 15 s).
 LONG_TIME_LIMIT = 900.0
+#: Fig. 'ss': the initial states whose printed loop (undiscounted, N = 27) is checked against the certified MPC (the
+#: paper: from x0^2 trapped in a 6-periodic orbit around x0^1; the grid and local loops reach the optimal orbit).
+#: Measured by a script (session 9): 163-270 s per optimum, 331-1186 s per margin at the first four cycle states.
+SS_CHECKS = ("x0^2",)
+#: ... at the paper's horizon of Fig. 'ss'.
+SS_HORIZON = PAPER_SS_HORIZON
 
 _WORK: dict = {}
 
@@ -94,11 +106,22 @@ class CertifiedStudy:
     l_star: float
     l_star_bound: float
     elapsed: float
+    ss_checks: dict  # initial state name -> LoopCheck of the paper's Fig. 'ss' loop
     results: dict  # (scheme, N) -> (J^tr, J_av - l*, worst gap, undetermined, certified, solves, periodic_from, s,
     #                  (least J^tr, largest J^tr, tie branches followed, tie tree complete, the tree's J^tr values),
     #                  the step that leaves x0^1 or None); worst gap and certified over the loop and all its branches
     paper_tp: dict
     paper_aap: dict
+
+
+def paper_loop_inputs(model, start: str) -> np.ndarray:
+    """The inputs of the paper's Fig. 'ss' loop from ``start`` (``"x0^2"``): ``B u(t) = x(t+1) - A x(t)`` solved by
+    least squares from its printed states (not projected; the paper prints ``u = (-0.10000001, 0.10000001)``)."""
+    xs, ys = paper_series("ss")["from_" + start.replace("^", "_")]
+    X = np.column_stack([xs, ys])
+    s = model.structure
+    rhs = X[1:].T - s.A @ X[:-1].T
+    return np.linalg.lstsq(s.B, rhs, rcond=None)[0].T
 
 
 def certified_oscillator(run: Run) -> CertifiedStudy:
@@ -121,6 +144,23 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
         out = dict(zip(tasks, run.map(_task, tasks, jobs, "certified closed loops", "loops")))
     finally:
         _WORK.clear()
+    checks = {}
+    for start in SS_CHECKS:
+        from ..continuous import verify_closed_loop
+
+        since = time.perf_counter()
+        run.say(f"Fig. 'ss' from {start}: the paper's loop against the certified MPC (N = {SS_HORIZON}), "
+                "one certified optimum and tie margin per state up to its cycle")
+        model = oscillator_model()
+        check = verify_closed_loop(model, start, SS_HORIZON, "undiscounted", paper_loop_inputs(model, start),
+                                   tie_distance=TIE_DISTANCE, tie_tolerance=TIE_TOLERANCE, time_limit=LONG_TIME_LIMIT,
+                                   progress=lambda k, n: run.progress(f"Fig. 'ss' from {start}", k, n, since, "states"))
+        checks[start] = check
+        run.write_csv(f"ss_certified_{start.replace('^', '')}.csv",
+                      ["step", "x1", "x2", "u1_candidate", "u2_candidate", "u1_certified", "u2_certified", "distance",
+                       "value", "gap", "margin", "determined", "verdict", "nodes", "seconds"],
+                      [(c.step, *c.state, *c.input, *c.first_input, c.distance, c.value, c.gap, c.margin, c.determined,
+                        c.verdict, c.nodes, c.seconds) for c in check.steps])
     tp, aap = paper_by_horizon("tp"), paper_by_horizon("aap")
     rows = []
     for (name, N), v in sorted(out.items()):
@@ -132,7 +172,7 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
                                            "tie_branches", "tie_tree_complete", "Jtr_tree_values", "leaves_x0_at"],
                   rows)
     return CertifiedStudy(l_star=orbit.l_star, l_star_bound=orbit.bound, elapsed=time.perf_counter() - t0,
-                          results=out, paper_tp=tp, paper_aap=aap)
+                          ss_checks=checks, results=out, paper_tp=tp, paper_aap=aap)
 
 
 def _claimed(N: int) -> bool:
@@ -192,6 +232,17 @@ def certified_section(f: CertifiedStudy) -> tuple:
                          "the loop stays at x0^1, as the paper says" if held else "",
                          f"it fails at N = {', '.join(map(str, failed))}: the certified MPC leaves x0^1" if failed else "",
                          f"undetermined at N = {', '.join(map(str, open_))}" if open_ else "") if part) + ".")
+    ss = []
+    for start, c in f.ss_checks.items():
+        words = {"confirmed": "the paper's loop is the certified MPC loop: confirms the paper (trapped); the grid and "
+                              "local loops, which reach the optimal orbit, are not the MPC's",
+                 "refuted": f"the certified MPC leaves the paper's loop at step {c.decided_at}: the paper's loop is not "
+                            "the MPC's",
+                 "undetermined": f"undetermined at step {c.decided_at}"}[c.verdict]
+        diffs.append(f"Fig. 'ss' from {start}, certified (undiscounted N = {c.horizon}, the paper's loop checked at its "
+                     f"{len(c.steps)} states up to the cycle): {words}.")
+        ss.append(f"- Fig. 'ss' from {start} (`ss_certified_{start.replace('^', '')}.csv`): {c.summary()}; the paper's "
+                  f"inputs moved by {c.projection:.1e} into U. {words[0].upper() + words[1:]}.")
     return diffs, (
         "## Certified continuous closed loops (`--certify`)\n\n"
         f"Every MPC step a certified global optimum (gap <= 1e-9, bound proven in exact arithmetic) and every "
@@ -206,4 +257,5 @@ def certified_section(f: CertifiedStudy) -> tuple:
         f"periodic to 1e-10, then the cycle), J^tr against the certified l* = {f.l_star:.10f} (bound "
         f"{f.l_star_bound:.10f}). Time {f.elapsed:.0f} s.\n\n"
         "| scheme | N | J^tr | paper | J_av - l* | paper | worst gap | verdict | solves | periodic from | s |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n")
+        "|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(lines) + "\n"
+        + ("\n" + "\n".join(ss) + "\n" if ss else ""))

@@ -1,0 +1,299 @@
+"""Is a claimed closed loop the MPC's? :func:`verify_closed_loop` certifies a candidate loop step by step.
+
+A paper's figure, or a local solver, shows a closed loop: its states and the
+inputs applied. It is the MPC closed loop ``mu_N`` (eq. (mpc_cl)) exactly when,
+at every state of the loop, the first input of *every* optimal plan of the
+horizon-``N`` problem is the loop's input. :func:`verify_closed_loop` checks
+that with certified global optima (``solve_ocp(..., solver="global")``, the
+bound proven in exact arithmetic) and certified tie margins
+(:func:`~finite_empc.continuous.certify.first_input_margin`), one task per
+step, so the steps run in parallel (a ``concurrent.futures`` executor, as
+:func:`~finite_empc.continuous.sweep.loop_sweep`), where
+:func:`~finite_empc.continuous.loop.closed_loop` (``solver="global"``) has to
+solve them one after another. The candidate's states are re-simulated from
+``x0`` and its inputs, each input projected so that the next state lies in
+``X`` exactly (:meth:`~finite_empc.continuous.model.ContinuousModel.project_input`).
+Once the candidate is periodic (a state repeats to ``stop_periodic``), the
+MPC map, a function of the state, repeats the cycle: the steps up to there
+decide the whole loop.
+
+Per step the verdict is:
+
+* ``"agrees"``: the optimum is certified, its first input is within ``match``
+  of the candidate's, and every plan whose first input is ``tie_distance``
+  away costs at least ``tie_tolerance`` more (the step is determined);
+* ``"differs"``: certified and determined, and the optimum's first input is
+  more than ``tie_distance`` from the candidate's, so no optimal plan starts
+  with it: the MPC leaves the candidate loop here;
+* ``"undetermined"``: anything else (a gap above the tolerance, a margin not
+  proven, or a first input between ``match`` and ``tie_distance`` away).
+
+The loop's verdict is that of its first step that does not agree:
+``"refuted"`` (a ``"differs"``) or ``"undetermined"``; ``"confirmed"`` when
+every step up to the cycle agrees (or every given step, if the candidate is
+not periodic: then only those steps are confirmed).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._args import check_horizon
+from ..discount import as_discount
+from ..errors import InfeasibleError
+from ._executor import run_tasks
+from ._nlp import check_model, default_seed, initial_state
+from .certify import DEFAULT_TIME_LIMIT, check_limits, first_input_margin, solve_global
+from .model import ContinuousModel
+from .structure import require_structure
+
+__all__ = ["StepCheck", "LoopCheck", "verify_closed_loop"]
+
+#: Verdicts of a step and of a loop.
+STEP_VERDICTS = ("agrees", "differs", "undetermined")
+LOOP_VERDICTS = ("confirmed", "refuted", "undetermined")
+
+
+@dataclass(frozen=True)
+class StepCheck:
+    """One step of :func:`verify_closed_loop`: the certified optimum at the candidate's state ``x(step)``.
+
+    Attributes
+    ----------
+    step : int
+    state, input : ndarray
+        The candidate's state and (projected) input at this step.
+    value, gap : float
+        The certified optimum's cost and its proven gap.
+    certified : bool
+        Gap within the solver's tolerance (1e-9 absolute and relative).
+    first_input : ndarray
+        The certified optimum's first input.
+    distance : float
+        ``max |first_input - input|``.
+    margin : float
+        Proven lower bound on how much more a plan whose first input is
+        ``tie_distance`` from ``first_input`` costs (``inf``: no such plan).
+    determined : bool
+        ``margin >= tie_tolerance``.
+    verdict : str
+        ``"agrees"``, ``"differs"`` or ``"undetermined"`` (see the module docstring).
+    nodes : int
+        Branch-and-bound nodes of the solve and the margin.
+    seconds : float
+    """
+
+    step: int
+    state: np.ndarray
+    input: np.ndarray
+    value: float
+    gap: float
+    certified: bool
+    first_input: np.ndarray
+    distance: float
+    margin: float
+    determined: bool
+    verdict: str
+    nodes: int
+    seconds: float
+
+
+@dataclass(frozen=True)
+class LoopCheck:
+    """What :func:`verify_closed_loop` found.
+
+    Attributes
+    ----------
+    horizon : int
+    discount : str
+    states, inputs : ndarray
+        The candidate loop as re-simulated (``len(inputs) + 1`` states) and its projected inputs.
+    steps : tuple of StepCheck
+        One per checked step, ``0 .. len(steps) - 1``.
+    periodic_from, period : int or None
+        ``x(periodic_from) = x(periodic_from - period)`` to ``stop_periodic``
+        (None: the candidate is not periodic within its inputs; every input was checked).
+    verdict : str
+        ``"confirmed"``, ``"refuted"`` or ``"undetermined"``.
+    decided_at : int or None
+        The first step that does not agree (None if confirmed).
+    projection : float
+        Largest change of a candidate input by the projection into the boxes.
+    """
+
+    horizon: int
+    discount: str
+    states: np.ndarray
+    inputs: np.ndarray
+    steps: tuple
+    periodic_from: int | None
+    period: int | None
+    verdict: str
+    decided_at: int | None
+    projection: float
+
+    @property
+    def worst_gap(self) -> float:
+        """The largest certified gap over the checked steps."""
+        return max((s.gap for s in self.steps), default=0.0)
+
+    @property
+    def least_margin(self) -> float:
+        """The smallest proven margin over the checked steps."""
+        return min((s.margin for s in self.steps), default=float("inf"))
+
+    def summary(self) -> str:
+        """One line: the verdict, where it was decided, gaps and margins."""
+        head = {"confirmed": "confirmed: the certified MPC applies the candidate's input at every step"
+                + (f" up to its cycle (period {self.period} from step {self.periodic_from})"
+                   if self.periodic_from is not None else f" of the {len(self.steps)} given"),
+                "refuted": f"refuted at step {self.decided_at}: the certified MPC applies another input there",
+                "undetermined": f"undetermined at step {self.decided_at}"}[self.verdict]
+        return (f"{head}; {len(self.steps)} steps certified, worst gap {self.worst_gap:.1e}, "
+                f"least margin {self.least_margin:.2e}")
+
+
+def _cycle(states, tol):
+    """The first ``(t, q)`` with ``x(t) = x(t - q)`` to ``tol``, ``q <= 12``; None if none."""
+    for t in range(1, len(states)):
+        for q in range(1, min(12, t) + 1):
+            if np.abs(states[t] - states[t - q]).max() <= tol:
+                return t, q
+    return None
+
+
+def _check_step(args) -> StepCheck:
+    model, t, x, u, seed, N, d, options = args
+    t0 = time.perf_counter()
+    entries = [("candidate", seed, True)] + [("default", s, True) for s in default_seed(model, N)]
+    inputs, _, value, _, gap, certified, _, found, _, _ = solve_global(
+        model, x, N, d, entries, tol=1e-12, max_iter=3000, time_limit=options["time_limit"])
+    tm = first_input_margin(model, x, N, d, inputs[0], options["tie_distance"], tie_tolerance=options["tie_tolerance"],
+                            value=value, time_limit=options["time_limit"])
+    distance = float(np.abs(inputs[0] - u).max())
+    if certified and tm.certified and distance <= options["match"]:
+        verdict = "agrees"
+    elif certified and tm.certified and distance > options["tie_distance"]:
+        verdict = "differs"
+    else:
+        verdict = "undetermined"
+    return StepCheck(step=t, state=x, input=u, value=value, gap=gap, certified=certified, first_input=inputs[0].copy(),
+                     distance=distance, margin=tm.margin, determined=tm.certified, verdict=verdict,
+                     nodes=found.nodes + tm.nodes, seconds=time.perf_counter() - t0)
+
+
+def verify_closed_loop(model: ContinuousModel, x0, horizon: int, discount, inputs, *, match: float = 1e-6,
+                       tie_distance: float = 1e-3, tie_tolerance: float = 1e-6,
+                       time_limit: float = DEFAULT_TIME_LIMIT, stop_periodic: float = 1e-10, executor=None,
+                       progress=None) -> LoopCheck:
+    """Whether the candidate loop from ``x0`` with ``inputs`` is the certified MPC closed loop ``mu_N``.
+
+    See the module docstring for the verdicts. Each step's horizon-``N``
+    problem is seeded with the candidate's own inputs from that step on (the
+    cycle repeated, or the last input), and with the default seeds.
+
+    Parameters
+    ----------
+    model : ContinuousModel
+        With a ``LinearCubic`` structure (as ``solver="global"`` needs).
+    x0 : array_like or str
+        Initial state, or the name of one of ``model.initial_states``.
+    horizon : int
+        ``N``.
+    discount : str, Discount or callable
+        Weights ``w_N(k) >= 0`` (``"undiscounted"``, ``"linear"``, ...).
+    inputs : array_like, shape (T, m)
+        The candidate's applied inputs ``u(0..T-1)``; each is projected into
+        the boxes (the change is :attr:`LoopCheck.projection`).
+    match : float
+        A step agrees when the certified first input is within this of the candidate's (max norm).
+    tie_distance, tie_tolerance : float
+        The tie margin (:func:`~finite_empc.continuous.certify.first_input_margin`).
+    time_limit : float
+        Seconds per certified search (the optimum, and each half-box of the margin).
+    stop_periodic : float
+        The candidate is periodic once a state repeats to this (max norm,
+        period at most 12); later steps are not checked.
+    executor : concurrent.futures.Executor, optional
+        Runs the steps (default: a process pool over the cores; see
+        :func:`~finite_empc.continuous.sweep.loop_sweep`).
+    progress : callable, optional
+        ``progress(done, total)`` after each checked step.
+
+    Returns
+    -------
+    LoopCheck
+
+    Raises
+    ------
+    TypeError
+        ``model`` not a ContinuousModel.
+    ValueError
+        ``inputs`` not of shape ``(T, m)`` with ``T >= 1`` finite values,
+        nonpositive tolerances, ``match > tie_distance``, bad limits, a model
+        without the structure.
+    InfeasibleError
+        A candidate input whose next state cannot be kept in ``X`` (naming the step).
+
+    Examples
+    --------
+    >>> from finite_empc.continuous import oscillator_model, closed_loop
+    >>> from concurrent.futures import ThreadPoolExecutor
+    >>> m = oscillator_model()
+    >>> cl = closed_loop(m, "x0^1", 2, "undiscounted", steps=3, solver="global")
+    >>> with ThreadPoolExecutor(1) as ex:
+    ...     check = verify_closed_loop(m, "x0^1", 2, "undiscounted", cl.inputs, executor=ex)
+    >>> check.verdict, len(check.steps)
+    ('confirmed', 1)
+    """
+    check_model(model)
+    require_structure(model)
+    N = check_horizon(horizon)
+    d = as_discount(discount)
+    check_limits(time_limit, 0.0, 0.0)
+    for name, v in (("match", match), ("tie_distance", tie_distance), ("tie_tolerance", tie_tolerance),
+                    ("stop_periodic", stop_periodic)):
+        if not (isinstance(v, (int, float)) and v > 0 and np.isfinite(v)):
+            raise ValueError(f"{name}={v!r}: expected a finite number > 0")
+    if match > tie_distance:
+        raise ValueError(f"match={match!r} > tie_distance={tie_distance!r}: a step's first input would count as the "
+                         "candidate's while a plan that far away may tie")
+    U = np.asarray(inputs, dtype=float)
+    if U.ndim == 1 and model.input_dim == 1:
+        U = U[:, None]
+    if U.ndim != 2 or U.shape[1] != model.input_dim or len(U) == 0:
+        raise ValueError(f"inputs: expected shape (T, {model.input_dim}) with T >= 1, got {np.shape(inputs)}")
+    if not np.all(np.isfinite(U)):
+        bad = int(np.flatnonzero(~np.isfinite(U).all(axis=1))[0])
+        raise ValueError(f"inputs[{bad}] = {U[bad].tolist()}: expected finite numbers")
+    x = initial_state(model, x0)
+    states, applied, projection = [x], [], 0.0
+    for t, u in enumerate(U):
+        u2, x, change, viol = model.project_input(x, u)
+        if viol > 1e-12:
+            raise InfeasibleError(f"inputs[{t}] = {u.tolist()} at x({t}) = {states[-1].tolist()}: no input near it "
+                                  f"keeps the next state in the box (violation {viol:.3g})")
+        projection = max(projection, change, float(np.abs(u2 - u).max()))
+        applied.append(u2)
+        states.append(x)
+    X, Ua = np.array(states), np.array(applied)
+    cycle = _cycle(X, stop_periodic)
+    periodic_from, period = cycle if cycle is not None else (None, None)
+    T = periodic_from if cycle is not None else len(Ua)
+    if cycle is not None:  # the candidate's inputs from each step on, the cycle repeated (seeds)
+        ext = list(Ua[:T]) + [Ua[T - period + (i % period)] for i in range(N)]
+    else:
+        ext = list(Ua) + [Ua[-1]] * N
+    ext = np.array(ext)
+    options = dict(time_limit=float(time_limit), tie_distance=float(tie_distance), tie_tolerance=float(tie_tolerance),
+                   match=float(match))
+    work = [(model, t, X[t].copy(), Ua[t].copy(), ext[t:t + N].copy(), N, d, options) for t in range(T)]
+    checks = tuple(run_tasks(_check_step, work, executor=executor, progress=progress))
+    bad = next((s for s in checks if s.verdict != "agrees"), None)
+    verdict = "confirmed" if bad is None else "refuted" if bad.verdict == "differs" else "undetermined"
+    return LoopCheck(horizon=N, discount=d.name, states=X, inputs=Ua, steps=checks, periodic_from=periodic_from,
+                     period=period, verdict=verdict, decided_at=None if bad is None else bad.step,
+                     projection=projection)

@@ -1,0 +1,114 @@
+"""Tests of finite_empc.continuous.verify_closed_loop: a candidate loop checked step by step against certified optima."""
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from finite_empc.continuous import closed_loop, oscillator_model, solve_ocp, verify_closed_loop
+from finite_empc.continuous.examples import growth_model
+
+
+@pytest.fixture(scope="module")
+def osc():
+    return oscillator_model()
+
+
+@pytest.fixture(scope="module")
+def threads():
+    with ThreadPoolExecutor(2) as ex:
+        yield ex
+
+
+def _tie_model():
+    from finite_empc.continuous.model import ContinuousModel
+    from finite_empc.continuous.structure import LinearCubic
+
+    A, B = np.diag([0.5, 0.5]), np.eye(2)
+    return ContinuousModel("tie", lambda x, u, ops: ops.mtimes(A, x) + ops.mtimes(B, u), lambda x, u, ops: x[0] ** 3,
+                           [-1.0, -1.0], [1.0, 1.0], [-0.1, -0.1], [0.1, 0.1], structure=LinearCubic(A, B, 0, 1.0))
+
+
+def test_the_certified_loop_is_confirmed_and_each_step_is_an_independent_certified_optimum(osc, threads):
+    cl = closed_loop(osc, "x0^1", 4, "undiscounted", steps=5, solver="global")  # moves: x0^1 is left at once
+    check = verify_closed_loop(osc, "x0^1", 4, "undiscounted", cl.inputs, executor=threads)
+    assert check.verdict == "confirmed" and check.decided_at is None and check.periodic_from is None
+    assert len(check.steps) == 5 and [s.step for s in check.steps] == list(range(5))
+    assert np.abs(check.states - cl.states).max() <= 1e-12
+    for s in check.steps:
+        plan = solve_ocp(osc, s.state, 4, "undiscounted", solver="global")
+        assert plan.certified and abs(plan.value - s.value) <= 2e-9
+        assert s.verdict == "agrees" and s.determined and s.distance <= 1e-6 and s.gap <= 1e-9
+    assert "confirmed" in check.summary() and "of the 5 given" in check.summary()
+
+
+def test_a_periodic_candidate_is_checked_up_to_its_cycle_with_the_default_pool(osc):
+    cl = closed_loop(osc, "x0^1", 9, "undiscounted", steps=4, solver="global")  # N = 9 waits at x0^1
+    check = verify_closed_loop(osc, "x0^1", 9, "undiscounted", cl.inputs)
+    assert (check.periodic_from, check.period) == (1, 1) and len(check.steps) == 1
+    assert check.verdict == "confirmed" and check.least_margin >= 1e-4
+
+
+def test_a_changed_input_is_refuted_where_it_changes(osc, threads):
+    cl = closed_loop(osc, "x0^1", 4, "undiscounted", steps=4, solver="global")
+    u = cl.inputs.copy()
+    u[2] = -u[2]
+    check = verify_closed_loop(osc, "x0^1", 4, "undiscounted", u, executor=threads)
+    assert [s.verdict for s in check.steps[:2]] == ["agrees", "agrees"]
+    assert check.steps[2].verdict == "differs" and check.steps[2].distance > 1e-3
+    assert check.verdict == "refuted" and check.decided_at == 2 and "refuted at step 2" in check.summary()
+    zero = verify_closed_loop(osc, "x0^1", 3, "undiscounted", np.zeros((2, 2)), executor=threads)
+    assert zero.verdict == "refuted" and zero.decided_at == 0
+
+
+def test_a_planted_tie_leaves_the_step_undetermined(threads):
+    m = _tie_model()  # u_1 = -0.1 is optimal, u_2 does not matter
+    check = verify_closed_loop(m, [0.4, 0.3], 2, "undiscounted", [[-0.1, 0.0]], executor=threads)
+    s = check.steps[0]
+    assert s.certified and not s.determined and s.verdict == "undetermined"
+    assert check.verdict == "undetermined" and check.decided_at == 0
+
+
+def test_candidate_inputs_are_projected_into_the_box(osc, threads):
+    check = verify_closed_loop(osc, "x0^1", 2, "undiscounted", [[-0.3, 0.1]], executor=threads)
+    assert check.projection == pytest.approx(0.2) and check.inputs[0].tolist() == [-0.1, 0.1]
+
+
+@pytest.mark.parametrize("kwargs, exc, match", [
+    (dict(inputs=np.zeros((0, 2))), ValueError, "inputs: expected shape"),
+    (dict(inputs=np.zeros((3, 3))), ValueError, "inputs: expected shape"),
+    (dict(inputs=[[0.0, 0.0], [np.nan, 0.0]]), ValueError, r"inputs\[1\]"),
+    (dict(match=1e-2), ValueError, "match=0.01 > tie_distance"),
+    (dict(tie_tolerance=0), ValueError, "tie_tolerance=0"),
+    (dict(time_limit=0), ValueError, "time_limit=0"),
+    (dict(horizon=0), ValueError, "horizon"),
+])
+def test_bad_input(osc, kwargs, exc, match):
+    args = dict(x0="x0^1", horizon=3, discount="undiscounted", inputs=np.zeros((2, 2)))
+    args.update(kwargs)
+    with pytest.raises(exc, match=match):
+        verify_closed_loop(osc, **args)
+
+
+def test_a_model_without_the_structure_or_not_a_model():
+    with pytest.raises(ValueError, match="structure"):
+        verify_closed_loop(growth_model(), "x0", 2, "undiscounted", [[1.0]])
+    with pytest.raises(TypeError, match="ContinuousModel"):
+        verify_closed_loop(object(), "x0", 2, "undiscounted", [[1.0]])
+
+
+def test_the_papers_fig_ss_loop_from_x0_2_at_short_horizons(osc, threads):
+    """The paper's x0^2 loop (the corner input at every step, a 6-cycle around x0^1): the certified MPC keeps it at
+    N = 3 and leaves it at step 2 at N = 9 (measured; at N = 27, the paper's horizon, see ``paper --certify``)."""
+    from finite_empc.paper.certified import paper_loop_inputs
+
+    U = paper_loop_inputs(osc, "x0^2")
+    assert U.shape == (60, 2) and np.abs(U - [-0.1, 0.1]).max() <= 2e-8
+    short = verify_closed_loop(osc, "x0^2", 3, "undiscounted", U, executor=threads)
+    assert short.verdict == "confirmed" and (short.periodic_from, short.period) == (6, 6) and len(short.steps) == 6
+    assert short.projection == pytest.approx(1e-8, rel=1e-3)
+    nine = verify_closed_loop(osc, "x0^2", 9, "undiscounted", U, executor=threads)
+    assert nine.verdict == "refuted" and nine.decided_at == 2
+    s = nine.steps[2]
+    plan = solve_ocp(osc, s.state, 9, "undiscounted", solver="global")  # independently: the optimum leaves the cycle
+    assert plan.certified and np.abs(plan.inputs[0] - [-0.1, 0.1]).max() > 1e-3
