@@ -111,6 +111,7 @@ class _Problem:
                     if s.B[i, q] != 0:
                         rows.append(r), cols.append(self.ui(k, q)), vals.append(-s.B[i, q])
         self.A_eq = coo((vals, (rows, cols)), shape=(N * n, self.V)).tocsr()
+        self.A_eqT = self.A_eq.T.tocsr()
         self.b_eq = np.zeros(N * n)
         if not periodic:
             self.b_eq[:n] = s.A @ self.x0
@@ -169,19 +170,21 @@ class _Problem:
         becomes a row with a penalised slack, so that an infeasible node still
         has duals (and a large bound).
         """
-        linprog, coo = _linprog()
-        from scipy.sparse import csr_matrix, vstack
-
         order = [(k, c) for k in sorted(cuts) for c in cuts[k]]
         m = len(order)
         coef = np.array([cut_coefficients(cut) for _, cut in order], dtype=float).reshape(m, 2)
         ks = np.array([k for k, _ in order], dtype=np.intp)
+        # the cut rows z_k >= a + b x_j(k) as b x_j(k) - z_k <= -a, in CSR arrays (two entries per row)
         indices = np.column_stack([self.xi(ks, self.j), self.zi(ks)]).ravel()
         data = np.column_stack([coef[:, 1], -np.ones(m)]).ravel()
-        A_cut = csr_matrix((data, indices, np.arange(0, 2 * m + 1, 2)), shape=(m, self.V))
+        indptr = np.arange(0, 2 * m + 1, 2)
         b_cut = -coef[:, 0]
         if self.phase_rows:  # the phase rows after the cut rows (their duals: the leaf's sigma)
-            A_cut, b_cut = vstack([A_cut, self.A_phase]).tocsr(), np.r_[b_cut, np.zeros(self.phase_rows)]
+            P_ = self.A_phase
+            indptr = np.r_[indptr, 2 * m + P_.indptr[1:]]
+            indices, data = np.r_[indices, P_.indices], np.r_[data, P_.data]
+            b_cut = np.r_[b_cut, np.zeros(self.phase_rows)]
+        A_cut = (indptr, indices, data)
         node_lo, node_hi = self.node_bounds(lo_k, hi_k)
         if not elastic and self.lp is not None:
             status, x, lam, nu = self.lp.solve(node_lo, node_hi, A_cut, b_cut)
@@ -189,8 +192,11 @@ class _Problem:
             if status != OPTIMAL:
                 return res, order, None, None, None
             return (res, order, *self._dual_bound(lam, nu, A_cut, b_cut, node_lo, node_hi))
+        linprog, coo = _linprog()
+        from scipy.sparse import csr_matrix, hstack, vstack
+
+        A_cut = csr_matrix((data, indices, indptr), shape=(len(indptr) - 1, self.V))
         if elastic:  # every state bound as rows x >= lo - s, x <= hi + t, the slacks penalised in the objective
-            from scipy.sparse import hstack
 
             nx, E = self.nx, 2 * self.nx
             r, v = np.arange(E), np.repeat(np.arange(nx), 2)
@@ -222,7 +228,12 @@ class _Problem:
 
         ``nu`` holds the cut rows' duals, then the phase rows' (for a lap)."""
         nu = np.minimum(nu, 0.0)
-        r = self.c - self.A_eq.T @ lam - A_cut.T @ nu
+        if isinstance(A_cut, tuple):  # CSR arrays: A_cut^T nu by a bincount over the entries
+            indptr, indices, data = A_cut
+            cut_r = np.bincount(indices, weights=data * np.repeat(nu, np.diff(indptr)), minlength=self.V)
+        else:
+            cut_r = A_cut.T @ nu
+        r = self.c - self.A_eqT @ lam - cut_r
         bound = self.const + lam @ self.b_eq + nu @ b_cut + np.minimum(r * lo, r * hi).sum()
         return lam.reshape(self.N, self.n), nu, float(bound)
 

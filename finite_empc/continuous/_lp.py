@@ -76,16 +76,23 @@ class NodeLP:
         self.base, self.cuts = A.shape[0], 0
 
     def solve(self, lo, hi, A_cut, b_cut):
-        """``(status, x, row duals of the dynamics, row duals of the cuts)``; ``status`` OPTIMAL, INFEASIBLE or FAILED."""
+        """``(status, x, row duals of the dynamics, row duals of the cuts)``; ``status`` OPTIMAL, INFEASIBLE or FAILED.
+
+        ``A_cut``: the cut rows as a scipy sparse matrix or as CSR arrays ``(indptr, indices, data)``."""
         h = self.h
         h.changeColsBounds(len(self.cols), self.cols, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
         if self.cuts:
             h.deleteRows(self.cuts, np.arange(self.base, self.base + self.cuts, dtype=np.int32))
-        A = A_cut.tocsr()
-        m = A.shape[0]
+        if isinstance(A_cut, tuple):
+            indptr, indices, data = A_cut
+        else:
+            A = A_cut.tocsr()
+            indptr, indices, data = A.indptr, A.indices, A.data
+        m = len(indptr) - 1
         if m:
-            h.addRows(m, np.full(m, -self.inf), np.asarray(b_cut, dtype=float), A.nnz,
-                      A.indptr[:-1].astype(np.int32), A.indices.astype(np.int32), A.data.astype(float))
+            h.addRows(m, np.full(m, -self.inf), np.asarray(b_cut, dtype=float), int(indptr[-1]),
+                      np.asarray(indptr[:-1], dtype=np.int32), np.asarray(indices, dtype=np.int32),
+                      np.asarray(data, dtype=float))
         self.cuts = m
         h.run()
         status = h.getModelStatus()
