@@ -48,6 +48,9 @@ PERIODIC_DEFECT = 1e-9
 #: Fix the phase of a lap (``Certificate.phase_fixed``): its ``x_j(0)`` is its least ``x_j``, so the search does not
 #: explore each orbit ``p`` times, once per phase.
 PHASE_FIX = True
+#: With a cutoff below the best plan, the best plan is isolated so that its node bounds within this fraction of
+#: their distance (``_split_point``'s tolerance).
+SPLIT_ROOM = 0.5
 #: Penalty per unit of branching-bound violation in the elastic LP of an infeasible node (times the largest weight).
 ELASTIC = 1e4
 
@@ -415,6 +418,14 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
     def closed(v):
         return v >= min(best_value - 0.5 * tol(), cutoff)
 
+    def room():
+        """How far below the best plan a node containing it may bound and still close: the tolerance, or down to
+        the cutoff when that lies lower (a margin search need not isolate its best plan to the gap tolerance)."""
+        t = tol()
+        if math.isfinite(best_value) and math.isfinite(cutoff) and cutoff < best_value - 0.5 * t:
+            return max(t, SPLIT_ROOM * (best_value - cutoff))
+        return t
+
     nodes, lp = [], 0
     if P.T == 0:  # no cubic term: the cost is the constant w_0 l(x0); any feasible plan is optimal
         lo = hi = np.zeros(0)
@@ -442,7 +453,7 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
             t = int(np.argmax(width))
         if width[t] <= 1e-13 * max(1.0, abs(lo_i[t])):
             continue  # nothing left to split: the node stays a leaf (its bound is reported as proven)
-        point = _split_point(P, t, lo_i[t], hi_i[t], xj[t], best_x, tol())
+        point = _split_point(P, t, lo_i[t], hi_i[t], xj[t], best_x, room())
         kids, parent_cuts = [], getattr(nodes[i], "_all", nodes[i].cuts)
         for side in (0, 1):
             clo, chi = lo_i.copy(), hi_i.copy()

@@ -236,6 +236,16 @@ def test_oscillator_wait_at_n9_is_determined(osc):
     assert tm.certified and not tm.tie and tm.margin >= 1e-4  # every plan that leaves (first input 1e-3 away) is worse, proven
 
 
+def test_a_margin_search_isolates_its_best_plan_only_to_the_room_below_its_cutoff(osc):
+    """A tie-margin search closes nodes at its cutoff (optimum + 2 tie tolerances), so its best plan needs isolating
+    only to within the room between them, not to the gap tolerance 1e-9 (measured: 336 nodes before, 184 after)."""
+    from finite_empc.continuous.certify import first_input_margin
+
+    plan = solve_ocp(osc, "x0^1", 12, "undiscounted", solver="global")
+    tm = first_input_margin(osc, "x0^1", 12, "undiscounted", plan.inputs[0], 1e-3, value=plan.value)
+    assert tm.certified and tm.margin >= 1e-6 and tm.nodes <= 250
+
+
 # ------------------------------------------------------------------ certified closed loops
 def test_certified_closed_loop(osc):
     from finite_empc.continuous import closed_loop
