@@ -35,8 +35,10 @@ from .certificate import Certificate, Leaf, Split, check_certificate, phase_box,
 
 __all__ = ["Search", "search"]
 
-#: Cutting-plane rounds per node (tangents at the LP point).
-CUT_ROUNDS = 4
+#: LP solves per node: the first, then rounds with tangents at the LP point (measured: 2 instead of 4 keeps the node
+#: counts within 5% and takes 35-40% fewer LPs, undiscounted N = 15, 21, LDE N = 15, laps p = 9, 11; 1 needs 2-5x
+#: the nodes).
+CUT_ROUNDS = 2
 #: A tangent is added where ``w_k scale (x^3 - z)`` exceeds this at the LP point.
 CUT_GAP = 1e-12
 #: HiGHS options of the node LPs: tight tolerances, so that the duals give a bound close to the LP value.
