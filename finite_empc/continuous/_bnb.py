@@ -164,8 +164,12 @@ class _Problem:
         lo[self.nx + self.nu:], hi[self.nx + self.nu:] = lo_k ** 3, hi_k ** 3
         return lo, hi
 
-    def solve(self, lo_k, hi_k, cuts, elastic=False):
+    def solve(self, lo_k, hi_k, cuts, elastic=False, fresh=False, loose=False):
         """One LP: ``(res, order, lam, nu, bound)``.
+
+        ``fresh``: on a new model (scipy's ``linprog``) instead of the persistent
+        HiGHS one; ``loose``: with HiGHS's default tolerances instead of
+        :data:`HIGHS` (the retries of :func:`_node` when an LP fails).
 
         ``order`` lists ``(k, cut)`` in the row order of the cut rows; ``lam``,
         ``nu`` are the duals of the dynamics and cut rows (``nu <= 0``) and
@@ -191,7 +195,7 @@ class _Problem:
             b_cut = np.r_[b_cut, np.zeros(self.phase_rows)]
         A_cut = (indptr, indices, data)
         node_lo, node_hi = self.node_bounds(lo_k, hi_k)
-        if not elastic and self.lp is not None:
+        if not elastic and not fresh and self.lp is not None:
             status, x, lam, nu = self.lp.solve(node_lo, node_hi, A_cut, b_cut)
             res = _Result(status, x, "HiGHS (highspy): " + ("infeasible" if status == INFEASIBLE else "failed"))
             if status != OPTIMAL:
@@ -221,7 +225,7 @@ class _Problem:
         else:
             A_ub, b_ub, A_eq, c, lo, hi = A_cut, b_cut, self.A_eq, self.c, node_lo, node_hi
         res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=self.b_eq, bounds=np.column_stack([lo, hi]),
-                      method="highs", options=HIGHS)
+                      method="highs", options={} if loose else HIGHS)
         if res.status != 0:
             return res, order, None, None, None
         lam = np.asarray(res.eqlin.marginals, dtype=float)
@@ -303,6 +307,15 @@ def _leaf(cuts, order, lam, nu, bound):
     return leaf
 
 
+def _box_leaf(P, lo_k, hi_k, solves):
+    """A node whose LPs all failed: a leaf with zero duals, whose bound is that of the box alone (``sum_k w_k scale
+    lo_k^3``; valid and weak), branched on its widest interval next. Its bound is proven as any other."""
+    lo, hi = P.node_bounds(lo_k, hi_k)
+    none = (np.zeros(1, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0))
+    lam, nu, bound = P._dual_bound(np.zeros(P.N * P.n), np.zeros(0), none, np.zeros(0), lo, hi)
+    return bound, Leaf(cuts={}, lam=lam, nu=nu, bound=bound), 0.5 * (lo_k + hi_k), hi_k - lo_k, None, solves
+
+
 def _node(P, lo_k, hi_k, inherited):
     """Solve a node: cuts, cutting-plane rounds; ``(value, leaf, x_j, gaps, inputs)`` (value inf if infeasible)."""
     if np.any(lo_k > hi_k):  # a lap's box that phase_box emptied: no lap of the fixed phase, a leaf of its own
@@ -332,16 +345,21 @@ def _node(P, lo_k, hi_k, inherited):
                 added += 1
         if not added:
             break
+    if res.status not in (0, 2):  # the persistent HiGHS model failed: once more on a fresh model
+        res, order, lam, nu, bound = P.solve(lo_k, hi_k, cuts, fresh=True)
+        solves += 1
     if res.status == 2:  # infeasible: the elastic LP's duals still give a valid (large) bound
         res, order, lam, nu, bound = P.solve(lo_k, hi_k, cuts, elastic=True)
         solves += 1
-        if res.status != 0:
-            raise RuntimeError(f"global solver: the elastic LP of an infeasible node failed ({res.message})")
-        # branch on the widest interval next (midpoints, widths in place of the LP point and its gaps)
-        return (bound, _leaf(cuts, order, lam, nu, bound), 0.5 * (lo_k + hi_k), hi_k - lo_k, None,
-                solves)
+        if res.status != 0:  # measured once (undiscounted N = 27, a margin search): HiGHS "Not Set"
+            res, order, lam, nu, bound = P.solve(lo_k, hi_k, cuts, elastic=True, loose=True)
+            solves += 1
+        if res.status == 0:
+            # branch on the widest interval next (midpoints, widths in place of the LP point and its gaps)
+            return (bound, _leaf(cuts, order, lam, nu, bound), 0.5 * (lo_k + hi_k), hi_k - lo_k, None,
+                    solves)
     if res.status != 0:
-        raise RuntimeError(f"global solver: an LP relaxation failed ({res.message})")
+        return _box_leaf(P, lo_k, hi_k, solves)
     x, u, z = P.split(res.x)
     xj = x[:P.T, P.j]
     gaps = P.tw * P.s.scale * (xj ** 3 - z)

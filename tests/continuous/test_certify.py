@@ -246,6 +246,39 @@ def test_a_margin_search_isolates_its_best_plan_only_to_the_room_below_its_cutof
     assert tm.certified and tm.margin >= 1e-6 and tm.nodes <= 250
 
 
+def test_node_lps_that_fail_fall_back_to_valid_leaves(osc, monkeypatch):
+    """HiGHS once failed ("Not Set") on an elastic LP deep in a margin search at N = 27, which ended the run. Now a
+    failed LP is retried on a fresh model, an elastic one with HiGHS's default tolerances, and a node whose LPs all
+    fail becomes a leaf with the box's own bound (zero duals), split further: still a proof, never a crash."""
+    import finite_empc.continuous._bnb as bnb
+
+    exact = solve_ocp(osc, "x0^2", 9, "undiscounted", solver="global")
+    orig, calls = bnb._Problem.solve, {"n": 0, "elastic": 0, "fresh": 0, "box": 0}
+    box = bnb._box_leaf
+
+    def flaky(self, lo_k, hi_k, cuts, elastic=False, fresh=False, loose=False):
+        calls["n"] += 1
+        calls["elastic"] += elastic and loose
+        calls["fresh"] += fresh
+        res, order, *rest = orig(self, lo_k, hi_k, cuts, elastic, fresh, loose)
+        # the tight elastic LPs, every third LP on the persistent model and every other fresh retry fail
+        if (elastic and not loose) or (not elastic and (calls["n"] % 3 == 0 if not fresh else calls["n"] % 2 == 0)):
+            return bnb._Result(4, None, "forced failure"), order, None, None, None
+        return (res, order, *rest)
+
+    def counted(*args):
+        calls["box"] += 1
+        return box(*args)
+
+    monkeypatch.setattr(bnb._Problem, "solve", flaky)
+    monkeypatch.setattr(bnb, "_box_leaf", counted)
+    plan = solve_ocp(osc, "x0^2", 9, "undiscounted", solver="global")
+    proven = check_certificate(plan.certificate)
+    assert calls["elastic"] > 0 and calls["fresh"] > 0 and calls["box"] > 0  # every fallback was taken
+    assert float(proven) <= plan.value and float(proven) <= exact.value + 1e-12
+    assert plan.certified and abs(plan.value - exact.value) <= 2e-9
+
+
 # ------------------------------------------------------------------ certified closed loops
 def test_certified_closed_loop(osc):
     from finite_empc.continuous import closed_loop
