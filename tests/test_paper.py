@@ -4,6 +4,7 @@ import csv
 from fractions import Fraction
 
 import pytest
+import numpy as np
 
 from finite_empc import paper
 from finite_empc.cli import main
@@ -202,3 +203,23 @@ def test_quick_run_local_l_p(quick_run):
     assert "Continuous l^p for every p = 1..24" in report
     # p = 22: an exactly feasible 22-periodic orbit 2.4e-3 below the paper's l^22
     assert "p = 22: mean -0.0992175863" in report
+
+
+def test_certified_report_says_why_a_fig_ss_check_is_undetermined():
+    """The --certify run's Fig. 'ss' x0^2 check ended undetermined at step 5 (its optimum's search at its limit, gap
+    0.10, while its tie margin held): the report names the reason and the steps that agree."""
+    from finite_empc.continuous.verify import LoopCheck, StepCheck
+    from finite_empc.paper.certified import CertifiedStudy, certified_section
+
+    def step(k, certified, verdict):
+        return StepCheck(k, np.zeros(2), np.zeros(2), -1.0, 1e-9 if certified else 0.1, certified, np.zeros(2), 0.0,
+                         2e-6, True, verdict, 1, 1.0)
+
+    steps = tuple(step(k, True, "agrees") for k in range(5)) + (step(5, False, "undetermined"),)
+    check = LoopCheck(27, "undiscounted", np.zeros((7, 2)), np.zeros((6, 2)), steps, 6, 6, "undetermined", 5, 1e-8)
+    study = CertifiedStudy(l_star=-0.2, l_star_bound=-0.2, elapsed=1.0, ss_checks={"x0^2": check}, results={},
+                           paper_tp={}, paper_aap={})
+    diffs, text = certified_section(study)
+    assert "undetermined at step 5 (its optimum not certified, gap 1.0e-01; every plan 0.001 from the paper's input " \
+           "still costs more than a known one); the certified MPC applies the paper's input at steps 0..4" in diffs[-1]
+    assert "5 of 6 steps certified" in text

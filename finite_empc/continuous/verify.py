@@ -152,7 +152,8 @@ class LoopCheck:
                    if self.periodic_from is not None else f" of the {len(self.steps)} given"),
                 "refuted": f"refuted at step {self.decided_at}: the certified MPC applies another input there",
                 "undetermined": f"undetermined at step {self.decided_at}"}[self.verdict]
-        return (f"{head}; {len(self.steps)} steps certified, worst gap {self.worst_gap:.1e}, "
+        return (f"{head}; {sum(s.certified for s in self.steps)} of {len(self.steps)} steps certified, worst gap "
+                f"{self.worst_gap:.1e}, "
                 f"least margin {self.least_margin:.2e}")
 
 

@@ -239,10 +239,21 @@ def certified_section(f: CertifiedStudy) -> tuple:
                  "refuted": f"the certified MPC leaves the paper's loop at step {c.decided_at}: the paper's loop is not "
                             "the MPC's",
                  "undetermined": f"undetermined at step {c.decided_at}"}[c.verdict]
+        if c.verdict == "undetermined":
+            bad, why = c.steps[c.decided_at], []
+            if not bad.certified:
+                why.append(f"its optimum not certified, gap {bad.gap:.1e}")
+            if not bad.determined:
+                why.append("its tie margin not proven")
+            elif not bad.certified:
+                why.append(f"every plan {TIE_DISTANCE:g} from the paper's input still costs more than a known one")
+            words += f" ({'; '.join(why) or 'its first input between match and tie distance'})"
+            if c.decided_at:
+                words += f"; the certified MPC applies the paper's input at steps 0..{c.decided_at - 1}"
         diffs.append(f"Fig. 'ss' from {start}, certified (undiscounted N = {c.horizon}, the paper's loop checked at its "
                      f"{len(c.steps)} states up to the cycle): {words}.")
         ss.append(f"- Fig. 'ss' from {start} (`ss_certified_{start.replace('^', '')}.csv`): {c.summary()}; the paper's "
-                  f"inputs moved by {c.projection:.1e} into U. {words[0].upper() + words[1:]}.")
+                  f"inputs moved by {c.projection:.1e} into U.")
     return diffs, (
         "## Certified continuous closed loops (`--certify`)\n\n"
         f"Every MPC step a certified global optimum (gap <= 1e-9, bound proven in exact arithmetic) and every "
