@@ -67,7 +67,8 @@ TIME_LIMIT = 60.0
 LONG_TIME_LIMIT = 900.0
 #: Fig. 'ss': the initial states whose printed loop (undiscounted, N = 27) is checked against the certified MPC (the
 #: paper: from x0^2 trapped in a 6-periodic orbit around x0^1; the grid and local loops reach the optimal orbit).
-#: Measured by a script (session 9): 163-270 s per optimum, 331-1186 s per margin at the first four cycle states.
+#: Measured in a --certify run (session 10): 180-1186 s per state (optimum and margin); steps 0-4 agree, step 5's
+#: optimum reached gap 0.10 within LONG_TIME_LIMIT (undetermined).
 SS_CHECKS = ("x0^2",)
 #: ... at the paper's horizon of Fig. 'ss'.
 SS_HORIZON = PAPER_SS_HORIZON
