@@ -206,7 +206,6 @@ class _Problem:
 
         A_cut = csr_matrix((data, indices, indptr), shape=(len(indptr) - 1, self.V))
         if elastic:  # every state bound as rows x >= lo - s, x <= hi + t, the slacks penalised in the objective
-
             nx, E = self.nx, 2 * self.nx
             r, v = np.arange(E), np.repeat(np.arange(nx), 2)
             S = coo((np.r_[np.tile([-1.0, 1.0], nx), -np.ones(E)], (np.r_[r, r], np.r_[v, self.V + r])),
