@@ -273,11 +273,11 @@ def verify_closed_loop(model: ContinuousModel, x0, horizon: int, discount, input
     x = initial_state(model, x0)
     states, applied, projection = [x], [], 0.0
     for t, u in enumerate(U):
-        u2, x, change, viol = model.project_input(x, u)
+        u2, x, _, viol = model.project_input(x, u)
         if viol > 1e-12:
             raise InfeasibleError(f"inputs[{t}] = {u.tolist()} at x({t}) = {states[-1].tolist()}: no input near it "
                                   f"keeps the next state in the box (violation {viol:.3g})")
-        projection = max(projection, change, float(np.abs(u2 - u).max()))
+        projection = max(projection, float(np.abs(u2 - u).max()))  # clipping and correction together
         applied.append(u2)
         states.append(x)
     X, Ua = np.array(states), np.array(applied)
