@@ -29,7 +29,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._envelope import convex_from, cut_coefficients, envelope_cuts, tangent
+from ._cuts import CutSet
+from ._envelope import convex_from
 from ._lp import INFEASIBLE, OPTIMAL, node_lp
 from .certificate import Certificate, Leaf, Split, check_certificate, phase_box, reach_hull
 
@@ -140,6 +141,8 @@ class _Problem:
         self.A_phase = coo((np.tile([1.0, -1.0], R), (np.repeat(np.arange(R), 2), cols.ravel())),
                            shape=(R, self.V)).tocsr()
         self.lp = node_lp(self.c, self.A_eq, self.b_eq, lo, hi, HIGHS["primal_feasibility_tolerance"])
+        self._elastic_lp = self._elastic_eq = None  # built at the first infeasible node
+        self.basis = None
 
     def xi(self, k, i):
         return (k - self.off) * self.n + i
@@ -164,30 +167,33 @@ class _Problem:
         lo[self.nx + self.nu:], hi[self.nx + self.nu:] = lo_k ** 3, hi_k ** 3
         return lo, hi
 
-    def solve(self, lo_k, hi_k, cuts, elastic=False, fresh=False, loose=False):
-        """One LP: ``(res, order, lam, nu, bound)``.
+    def solve(self, lo_k, hi_k, cuts, elastic=False, fresh=False, loose=False, start=None):
+        """One LP on the node's :class:`~finite_empc.continuous._cuts.CutSet` ``cuts``: ``(res, lam, nu, bound)``.
+
+        ``start``: a :class:`_Basis` to start the persistent model's simplex
+        from (the parent's or the previous round's; cut rows it does not know
+        start basic); the final basis is left in ``self.basis`` (None unless
+        that LP was solved to optimality).
 
         ``fresh``: on a new model (scipy's ``linprog``) instead of the persistent
         HiGHS one; ``loose``: with HiGHS's default tolerances instead of
         :data:`HIGHS` (the retries of :func:`_node` when an LP fails).
 
-        ``order`` lists ``(k, cut)`` in the row order of the cut rows; ``lam``,
-        ``nu`` are the duals of the dynamics and cut rows (``nu <= 0``) and
+        ``lam``, ``nu`` are the duals of the dynamics and cut rows (``nu <= 0``) and
         ``bound`` the weak-duality bound they give with the node's own bounds
         (the float twin of :func:`~finite_empc.continuous.certificate.check_certificate`'s
         leaf bound; None if the LP failed). ``elastic``: every state bound
         becomes a row with a penalised slack, so that an infeasible node still
         has duals (and a large bound).
         """
-        order = [(k, c) for k in sorted(cuts) for c in cuts[k]]
-        m = len(order)
-        coef = np.array([cut_coefficients(cut) for _, cut in order], dtype=float).reshape(m, 2)
-        ks = np.array([k for k, _ in order], dtype=np.intp)
+        m = len(cuts)
+        a, b = cuts.coefficients()
+        ks = self.ks[cuts.term]
         # the cut rows z_k >= a + b x_j(k) as b x_j(k) - z_k <= -a, in CSR arrays (two entries per row)
         indices = np.column_stack([self.xi(ks, self.j), self.zi(ks)]).ravel()
-        data = np.column_stack([coef[:, 1], -np.ones(m)]).ravel()
+        data = np.column_stack([b, -np.ones(m)]).ravel()
         indptr = np.arange(0, 2 * m + 1, 2)
-        b_cut = -coef[:, 0]
+        b_cut = -a
         if self.phase_rows:  # the phase rows after the cut rows (their duals: the leaf's sigma)
             P_ = self.A_phase
             indptr = np.r_[indptr, 2 * m + P_.indptr[1:]]
@@ -195,41 +201,72 @@ class _Problem:
             b_cut = np.r_[b_cut, np.zeros(self.phase_rows)]
         A_cut = (indptr, indices, data)
         node_lo, node_hi = self.node_bounds(lo_k, hi_k)
+        self.basis = None
         if not elastic and not fresh and self.lp is not None:
-            status, x, lam, nu = self.lp.solve(node_lo, node_hi, A_cut, b_cut)
+            keys = cuts.keys()
+            status, x, lam, nu, basis = self.lp.solve(node_lo, node_hi, A_cut, b_cut,
+                                                      None if start is None else start.statuses(keys))
             res = _Result(status, x, "HiGHS (highspy): " + ("infeasible" if status == INFEASIBLE else "failed"))
             if status != OPTIMAL:
-                return res, order, None, None, None
-            return (res, order, *self._dual_bound(lam, nu, A_cut, b_cut, node_lo, node_hi))
+                return res, None, None, None
+            self.basis = _Basis.of(basis, len(self.b_eq), keys, self.lp.basic)
+            return (res, *self._dual_bound(lam, nu, A_cut, b_cut, node_lo, node_hi))
+        if elastic and not fresh and not loose and self.lp is not None:
+            lp, A_ub, b_ub, lo, hi = self._elastic(A_cut, b_cut, node_lo, node_hi)
+            status, x, lam, nu, _ = lp.solve(lo, hi, A_ub, b_ub)
+            res = _Result(status, x, "HiGHS (highspy), elastic: " + ("infeasible" if status == INFEASIBLE else "failed"))
+            if status != OPTIMAL:
+                return res, None, None, None
+            return (res, *self._dual_bound(lam, nu[:len(b_cut)], A_cut, b_cut, node_lo, node_hi))
         linprog, coo = _linprog()
-        from scipy.sparse import csr_matrix, hstack, vstack
+        from scipy.sparse import csr_matrix
 
-        A_cut = csr_matrix((data, indices, indptr), shape=(len(indptr) - 1, self.V))
-        if elastic:  # every state bound as rows x >= lo - s, x <= hi + t, the slacks penalised in the objective
-            nx, E = self.nx, 2 * self.nx
-            r, v = np.arange(E), np.repeat(np.arange(nx), 2)
-            S = coo((np.r_[np.tile([-1.0, 1.0], nx), -np.ones(E)], (np.r_[r, r], np.r_[v, self.V + r])),
-                    shape=(E, self.V + E))
-            A_ub = vstack([hstack([A_cut, coo(([], ([], [])), shape=(A_cut.shape[0], E))]), S]).tocsr()
-            b_ub = np.r_[b_cut, np.ravel(np.column_stack([-node_lo[:nx], node_hi[:nx]]))]
-            A_eq = hstack([self.A_eq, coo(([], ([], [])), shape=(self.A_eq.shape[0], E))]).tocsr()
-            c = np.r_[self.c, np.full(E, ELASTIC * max(1.0, self.w.max()) * self.s.scale)]
-            lo, hi = node_lo.copy(), node_hi.copy()
-            lo[:nx], hi[:nx] = -np.inf, np.inf
-            xlo, xhi = self.model.state_lo[self.j], self.model.state_hi[self.j]
-            # z_k free above (a cut valid on the node's interval may exceed hi_k^3 outside it), and bounded below
-            # by far less than the cuts reach where the dynamics can take x_j (|u| bounded)
-            lo[nx + self.nu:], hi[nx + self.nu:] = -1e3 * (1 + max(abs(xlo), abs(xhi))) ** 3, np.inf
-            lo, hi = np.r_[lo, np.zeros(E)], np.r_[hi, np.full(E, np.inf)]
+        if elastic:
+            lp, A_ub, b_ub, lo, hi = self._elastic(A_cut, b_cut, node_lo, node_hi, model=False)
+            indptr_, indices_, data_ = A_ub
+            A_ub = csr_matrix((data_, indices_, indptr_), shape=(len(indptr_) - 1, self.V + 2 * self.nx))
+            A_eq, c = self._elastic_eq
         else:
-            A_ub, b_ub, A_eq, c, lo, hi = A_cut, b_cut, self.A_eq, self.c, node_lo, node_hi
+            A_ub, b_ub, A_eq, c, lo, hi = (csr_matrix((data, indices, indptr), shape=(len(indptr) - 1, self.V)), b_cut,
+                                           self.A_eq, self.c, node_lo, node_hi)
         res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=self.b_eq, bounds=np.column_stack([lo, hi]),
                       method="highs", options={} if loose else HIGHS)
         if res.status != 0:
-            return res, order, None, None, None
+            return res, None, None, None
         lam = np.asarray(res.eqlin.marginals, dtype=float)
-        nu = np.asarray(res.ineqlin.marginals, dtype=float)[:A_cut.shape[0]]
-        return (res, order, *self._dual_bound(lam, nu, A_cut, b_cut, node_lo, node_hi))
+        nu = np.asarray(res.ineqlin.marginals, dtype=float)[:len(b_cut)]
+        return (res, *self._dual_bound(lam, nu, A_cut, b_cut, node_lo, node_hi))
+
+    def _elastic(self, A_cut, b_cut, node_lo, node_hi, model=True):
+        """The elastic LP of a node: every state bound as rows ``x >= lo - s``, ``x <= hi + t`` with the slacks
+        penalised in the objective, after the cut rows. ``(its persistent HiGHS model or None, rows as CSR arrays,
+        right-hand sides, column bounds)``; the model is built at the first infeasible node (``model=False``: only the
+        data, for ``linprog``)."""
+        nx, E, V = self.nx, 2 * self.nx, self.V
+        if self._elastic_eq is None:
+            from scipy.sparse import coo_matrix, hstack
+
+            A_eq = hstack([self.A_eq, coo_matrix((self.A_eq.shape[0], E))]).tocsr()
+            c = np.r_[self.c, np.full(E, ELASTIC * max(1.0, self.w.max()) * self.s.scale)]
+            self._elastic_eq = (A_eq, c)
+        lo, hi = node_lo.copy(), node_hi.copy()
+        lo[:nx], hi[:nx] = -np.inf, np.inf
+        xlo, xhi = self.model.state_lo[self.j], self.model.state_hi[self.j]
+        # z_k free above (a cut valid on the node's interval may exceed hi_k^3 outside it), and bounded below
+        # by far less than the cuts reach where the dynamics can take x_j (|u| bounded)
+        lo[nx + self.nu:], hi[nx + self.nu:] = -1e3 * (1 + max(abs(xlo), abs(xhi))) ** 3, np.inf
+        lo, hi = np.r_[lo, np.zeros(E)], np.r_[hi, np.full(E, np.inf)]
+        indptr, indices, data = A_cut
+        r = np.arange(E)
+        # row 2i: -x_i - s_2i <= -lo_i; row 2i + 1: x_i - s_2i+1 <= hi_i (two entries per row)
+        s_idx = np.column_stack([np.repeat(np.arange(nx), 2), V + r]).ravel()
+        s_val = np.column_stack([np.tile([-1.0, 1.0], nx), -np.ones(E)]).ravel()
+        rows = (np.r_[indptr, indptr[-1] + 2 + 2 * r], np.r_[indices, s_idx], np.r_[data, s_val])
+        b_ub = np.r_[b_cut, np.ravel(np.column_stack([-node_lo[:nx], node_hi[:nx]]))]
+        if model and self._elastic_lp is None:
+            A_eq, c = self._elastic_eq
+            self._elastic_lp = node_lp(c, A_eq, self.b_eq, lo, hi, HIGHS["primal_feasibility_tolerance"])
+        return (self._elastic_lp if model else None), rows, b_ub, lo, hi
 
     def _dual_bound(self, lam, nu, A_cut, b_cut, lo, hi):
         """``(lam (N, n), nu <= 0, bound)``: the weak-duality bound of the duals with the node's bounds (floats).
@@ -287,21 +324,40 @@ class _Problem:
         return float(self.const + np.dot(self.w[1:] * self.s.scale, xs[1:self.N, self.j] ** 3)), u
 
 
-def _leaf(cuts, order, lam, nu, bound):
+class _Basis(NamedTuple):
+    """A simplex basis of a node LP, its cut rows by key (``CutSet.keys``), so that a child with other rows can start
+    from it: lists of ``HighsBasisStatus`` as highspy returns them; ``basic`` is the status of a row it does not know."""
+
+    cols: list
+    base: list              # the dynamics rows
+    cuts: dict              # cut row key -> status
+    rest: list              # the phase rows of a lap (after the cut rows)
+    basic: object
+
+    @classmethod
+    def of(cls, basis, base: int, keys: list, basic) -> "_Basis":
+        cols, rows = basis
+        m = len(keys)
+        return cls(cols, rows[:base], dict(zip(keys, rows[base:base + m])), rows[base + m:], basic)
+
+    def statuses(self, keys: list) -> tuple:
+        """``(column statuses, row statuses)`` for a node LP whose cut rows have these keys (new rows basic)."""
+        get, basic = self.cuts.get, self.basic
+        return self.cols, self.base + [get(k, basic) for k in keys] + self.rest
+
+
+def _leaf(P, cuts, lam, nu, bound):
     """A Leaf with the cuts whose dual is nonzero (the others add nothing to the bound); all cuts kept aside.
 
-    ``Leaf.cuts`` is what the certificate stores and checks; the full set,
-    inherited by the children, rides along as ``leaf._all`` (not part of the proof).
+    ``Leaf.cuts`` is what the certificate stores and checks; the full
+    :class:`~finite_empc.continuous._cuts.CutSet`, inherited by the children,
+    rides along as ``leaf._all`` (not part of the proof).
     """
     # duals rounded to multiples of 2^-60: any duals give a valid bound, short ones are cheap to check exactly
     lam, nu = (np.ldexp(np.round(np.ldexp(v, DUAL_BITS)), -DUAL_BITS) for v in (lam, nu))
-    nu, sigma = nu[:len(order)], nu[len(order):]  # the cut rows' duals, the phase rows' (a lap only)
+    nu, sigma = nu[:len(cuts)], nu[len(cuts):]  # the cut rows' duals, the phase rows' (a lap only)
     keep = np.flatnonzero(nu < 0)
-    used = {}
-    for row in keep:
-        k, cut = order[row]
-        used.setdefault(k, []).append(cut)
-    leaf = Leaf(cuts=used, lam=lam, nu=nu[keep], bound=bound, sigma=np.minimum(sigma, 0.0) if len(sigma) else None)
+    leaf = Leaf(cuts=cuts.used(keep, P.ks), lam=lam, nu=nu[keep], bound=bound, sigma=np.minimum(sigma, 0.0) if len(sigma) else None)
     object.__setattr__(leaf, "_all", cuts)
     return leaf
 
@@ -315,47 +371,38 @@ def _box_leaf(P, lo_k, hi_k, solves):
     return bound, Leaf(cuts={}, lam=lam, nu=nu, bound=bound), 0.5 * (lo_k + hi_k), hi_k - lo_k, None, solves
 
 
-def _node(P, lo_k, hi_k, inherited):
-    """Solve a node: cuts, cutting-plane rounds; ``(value, leaf, x_j, gaps, inputs)`` (value inf if infeasible)."""
+def _node(P, lo_k, hi_k, inherited, start=None):
+    """Solve a node: cuts, cutting-plane rounds; ``(value, leaf, x_j, gaps, inputs)`` (value inf if infeasible).
+
+    ``inherited``: the parent's CutSet; ``start``: the parent's final basis (the first LP starts from it, each
+    further round from the round before; the leaf keeps its own as ``leaf._basis`` for its children)."""
     if np.any(lo_k > hi_k):  # a lap's box that phase_box emptied: no lap of the fixed phase, a leaf of its own
         return (math.inf, Leaf(cuts={}, lam=np.zeros((P.N, P.n)), nu=np.zeros(0), bound=math.inf), 0.5 * (lo_k + hi_k),
                 np.zeros(P.T), None, 0)
-    cuts = {}
-    for t, k in enumerate(P.ks):
-        k = int(k)
-        own = envelope_cuts(float(lo_k[t]), float(hi_k[t]))
-        extra = [tangent(c[1], float(lo_k[t]), float(hi_k[t])) for c in inherited.get(k, ()) if c[0] == "tangent"]
-        cuts[k] = list(dict.fromkeys(own + [c for c in extra if c is not None]))
+    cuts = CutSet.for_node(lo_k, hi_k, inherited)
     solves = 0
     for rnd in range(CUT_ROUNDS):
-        res, order, lam, nu, bound = P.solve(lo_k, hi_k, cuts)
+        res, lam, nu, bound = P.solve(lo_k, hi_k, cuts, start=start)
+        start = P.basis
         solves += 1
         if res.status != 0 or rnd == CUT_ROUNDS - 1:
             break
         x, u, z = P.split(res.x)
         xj = x[:P.T, P.j]
-        added = 0
-        for t, k in enumerate(P.ks):
-            k = int(k)
-            gap = P.tw[t] * P.s.scale * (xj[t] ** 3 - z[t])
-            c = tangent(float(xj[t]), float(lo_k[t]), float(hi_k[t]))
-            if gap > CUT_GAP and c is not None and c not in cuts[k]:
-                cuts[k].append(c)
-                added += 1
-        if not added:
+        if not cuts.add_tangents(xj, P.tw * P.s.scale * (xj ** 3 - z) > CUT_GAP):
             break
     if res.status not in (0, 2):  # the persistent HiGHS model failed: once more on a fresh model
-        res, order, lam, nu, bound = P.solve(lo_k, hi_k, cuts, fresh=True)
+        res, lam, nu, bound = P.solve(lo_k, hi_k, cuts, fresh=True)
         solves += 1
     if res.status == 2:  # infeasible: the elastic LP's duals still give a valid (large) bound
-        res, order, lam, nu, bound = P.solve(lo_k, hi_k, cuts, elastic=True)
+        res, lam, nu, bound = P.solve(lo_k, hi_k, cuts, elastic=True)
         solves += 1
         if res.status != 0:  # measured once (undiscounted N = 27, a margin search): HiGHS "Not Set"
-            res, order, lam, nu, bound = P.solve(lo_k, hi_k, cuts, elastic=True, loose=True)
+            res, lam, nu, bound = P.solve(lo_k, hi_k, cuts, elastic=True, loose=True)
             solves += 1
         if res.status == 0:
             # branch on the widest interval next (midpoints, widths in place of the LP point and its gaps)
-            return (bound, _leaf(cuts, order, lam, nu, bound), 0.5 * (lo_k + hi_k), hi_k - lo_k, None,
+            return (bound, _leaf(P, cuts, lam, nu, bound), 0.5 * (lo_k + hi_k), hi_k - lo_k, None,
                     solves)
     if res.status != 0:
         return _box_leaf(P, lo_k, hi_k, solves)
@@ -363,7 +410,9 @@ def _node(P, lo_k, hi_k, inherited):
     xj = x[:P.T, P.j]
     gaps = P.tw * P.s.scale * (xj ** 3 - z)
     u = P.candidate(x, u)
-    return bound, _leaf(cuts, order, lam, nu, bound), xj, gaps, u, solves
+    leaf = _leaf(P, cuts, lam, nu, bound)
+    object.__setattr__(leaf, "_basis", P.basis)
+    return bound, leaf, xj, gaps, u, solves
 
 
 def _root(P):
@@ -451,7 +500,7 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
     else:
         lo, hi = _root(P)
     root_lo, root_hi = tuple(float(v) for v in lo), tuple(float(v) for v in hi)
-    value, leaf, xj, gaps, u, k = _node(P, lo, hi, {})
+    value, leaf, xj, gaps, u, k = _node(P, lo, hi, None)
     lp += k
     nodes.append(leaf)
     if u is not None:
@@ -473,12 +522,12 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
         if width[t] <= 1e-13 * max(1.0, abs(lo_i[t])):
             continue  # nothing left to split: the node stays a leaf (its bound is reported as proven)
         point = _split_point(P, t, lo_i[t], hi_i[t], xj[t], best_x, room())
-        kids, parent_cuts = [], getattr(nodes[i], "_all", nodes[i].cuts)
+        kids, parent_cuts = [], getattr(nodes[i], "_all", None)
         for side in (0, 1):
             clo, chi = lo_i.copy(), hi_i.copy()
             (chi if side == 0 else clo)[t] = point
             clo, chi = P.box(clo, chi)
-            v, leaf, cx, cg, cu, k = _node(P, clo, chi, parent_cuts)
+            v, leaf, cx, cg, cu, k = _node(P, clo, chi, parent_cuts, getattr(nodes[i], "_basis", None))
             lp += k
             nodes.append(leaf)
             kids.append(len(nodes) - 1)

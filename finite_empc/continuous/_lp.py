@@ -8,6 +8,13 @@ start: neighbouring nodes differ in a few bounds and cuts). scipy's
 solve on these small LPs. Without highspy, :func:`node_lp` returns None and
 the caller uses ``linprog``.
 
+A node may pass a starting basis (its parent's final one, mapped to its rows
+by the caller; rows without a status start basic): HiGHS takes it as an
+*alien* basis and repairs it where it is not a basis of the new rows. Measured
+(undiscounted N = 21 from ``x0^1``): 48 simplex iterations per node LP when
+each LP started from the previous one's statuses with its cut rows re-added
+(basic), 6.6 from the parent's basis; the node LPs took 5.0 s instead of 8.3 s.
+
 The duals follow HiGHS's convention ``col_dual = c - A^T row_dual``, the same
 as ``linprog``'s marginals: ``row_dual <= 0`` on an active ``<=`` row.
 """
@@ -61,7 +68,8 @@ class NodeLP:
         for key, value in (("output_flag", False), ("primal_feasibility_tolerance", tolerance),
                            ("dual_feasibility_tolerance", tolerance)):
             h.setOptionValue(key, value)
-        self.h, self.inf, self.status = h, highspy.kHighsInf, highspy.HighsModelStatus
+        self.h, self.inf, self.status, self.highspy = h, highspy.kHighsInf, highspy.HighsModelStatus, highspy
+        self.basic = highspy.HighsBasisStatus.kBasic
         V = len(c)
         self.cols = np.arange(V, dtype=np.int32)
         ok = highspy.HighsStatus.kOk
@@ -75,10 +83,13 @@ class NodeLP:
             raise RuntimeError(f"HiGHS rejected the node LP's columns or rows (statuses {calls})")
         self.base, self.cuts = A.shape[0], 0
 
-    def solve(self, lo, hi, A_cut, b_cut):
-        """``(status, x, row duals of the dynamics, row duals of the cuts)``; ``status`` OPTIMAL, INFEASIBLE or FAILED.
+    def solve(self, lo, hi, A_cut, b_cut, start=None):
+        """``(status, x, row duals of the dynamics, row duals of the cuts, basis)``; ``status`` OPTIMAL, INFEASIBLE or
+        FAILED.
 
-        ``A_cut``: the cut rows as a scipy sparse matrix or as CSR arrays ``(indptr, indices, data)``."""
+        ``A_cut``: the cut rows as a scipy sparse matrix or as CSR arrays ``(indptr, indices, data)``. ``start``:
+        ``(column statuses, row statuses)``, lists of ``HighsBasisStatus`` (rows: the dynamics, then the cut rows),
+        the starting basis; ``basis``: the final one in the same form (None unless OPTIMAL)."""
         h = self.h
         h.changeColsBounds(len(self.cols), self.cols, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
         if self.cuts:
@@ -94,12 +105,19 @@ class NodeLP:
                       np.asarray(indptr[:-1], dtype=np.int32), np.asarray(indices, dtype=np.int32),
                       np.asarray(data, dtype=float))
         self.cuts = m
+        if start is not None:
+            basis = self.highspy.HighsBasis()
+            basis.col_status, basis.row_status = start
+            basis.alien = True
+            h.setBasis(basis)
         h.run()
         status = h.getModelStatus()
         if status == self.status.kInfeasible:
-            return INFEASIBLE, None, None, None
+            return INFEASIBLE, None, None, None, None
         if status != self.status.kOptimal:
-            return FAILED, None, None, None
+            return FAILED, None, None, None, None
         sol = h.getSolution()
         duals = np.asarray(sol.row_dual, dtype=float)
-        return OPTIMAL, np.asarray(sol.col_value, dtype=float), duals[:self.base], duals[self.base:]
+        b = h.getBasis()
+        basis = (b.col_status, b.row_status)
+        return OPTIMAL, np.asarray(sol.col_value, dtype=float), duals[:self.base], duals[self.base:], basis

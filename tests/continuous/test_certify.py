@@ -233,7 +233,9 @@ def test_oscillator_wait_at_n9_is_determined(osc):
     x1 = osc.initial_states["x0^1"]
     assert plan.certified and np.abs(plan.states[1] - x1).max() <= 1e-9  # the optimum waits at x0^1
     tm = first_input_margin(osc, "x0^1", 9, "undiscounted", plan.inputs[0], 1e-3, value=plan.value)
-    assert tm.certified and not tm.tie and tm.margin >= 1e-4  # every plan that leaves (first input 1e-3 away) is worse, proven
+    # every plan that leaves (first input 1e-3 away) is worse, proven; a margin search proves its bound only as far
+    # as it needs (above the cutoff, 2 tie tolerances), so the margin reported depends on the tree: 5.7e-4 to 7e-5
+    assert tm.certified and not tm.tie and tm.margin >= 1e-5
 
 
 def test_a_margin_search_isolates_its_best_plan_only_to_the_room_below_its_cutoff(osc):
@@ -256,15 +258,15 @@ def test_node_lps_that_fail_fall_back_to_valid_leaves(osc, monkeypatch):
     orig, calls = bnb._Problem.solve, {"n": 0, "elastic": 0, "fresh": 0, "box": 0}
     box = bnb._box_leaf
 
-    def flaky(self, lo_k, hi_k, cuts, elastic=False, fresh=False, loose=False):
+    def flaky(self, lo_k, hi_k, cuts, elastic=False, fresh=False, loose=False, start=None):
         calls["n"] += 1
         calls["elastic"] += elastic and loose
         calls["fresh"] += fresh
-        res, order, *rest = orig(self, lo_k, hi_k, cuts, elastic, fresh, loose)
+        res, *rest = orig(self, lo_k, hi_k, cuts, elastic, fresh, loose, start)
         # the tight elastic LPs, every third LP on the persistent model and every other fresh retry fail
         if (elastic and not loose) or (not elastic and (calls["n"] % 3 == 0 if not fresh else calls["n"] % 2 == 0)):
-            return bnb._Result(4, None, "forced failure"), order, None, None, None
-        return (res, order, *rest)
+            return bnb._Result(4, None, "forced failure"), None, None, None
+        return (res, *rest)
 
     def counted(*args):
         calls["box"] += 1
