@@ -142,7 +142,7 @@ class _Problem:
                            shape=(R, self.V)).tocsr()
         self.lp = node_lp(self.c, self.A_eq, self.b_eq, lo, hi, HIGHS["primal_feasibility_tolerance"])
         self._elastic_lp = self._elastic_eq = None  # built at the first infeasible node
-        self.basis = None
+        self.row_pos = None  # per cut row of the persistent model: its CutSet row (-1 - i: phase row i)
 
     def xi(self, k, i):
         return (k - self.off) * self.n + i
@@ -167,57 +167,79 @@ class _Problem:
         lo[self.nx + self.nu:], hi[self.nx + self.nu:] = lo_k ** 3, hi_k ** 3
         return lo, hi
 
-    def solve(self, lo_k, hi_k, cuts, elastic=False, fresh=False, loose=False, start=None):
-        """One LP on the node's :class:`~finite_empc.continuous._cuts.CutSet` ``cuts``: ``(res, lam, nu, bound)``.
-
-        ``start``: a :class:`_Basis` to start the persistent model's simplex
-        from (the parent's or the previous round's; cut rows it does not know
-        start basic); the final basis is left in ``self.basis`` (None unless
-        that LP was solved to optimality).
-
-        ``fresh``: on a new model (scipy's ``linprog``) instead of the persistent
-        HiGHS one; ``loose``: with HiGHS's default tolerances instead of
-        :data:`HIGHS` (the retries of :func:`_node` when an LP fails).
-
-        ``lam``, ``nu`` are the duals of the dynamics and cut rows (``nu <= 0``) and
-        ``bound`` the weak-duality bound they give with the node's own bounds
-        (the float twin of :func:`~finite_empc.continuous.certificate.check_certificate`'s
-        leaf bound; None if the LP failed). ``elastic``: every state bound
-        becomes a row with a penalised slack, so that an infeasible node still
-        has duals (and a large bound).
-        """
-        m = len(cuts)
+    def rows(self, cuts, only=None):
+        """The cut rows ``z_k >= a + b x_j(k)`` as ``b x_j(k) - z_k <= -a`` in CSR arrays (two entries per row) and
+        their right-hand sides, in the CutSet's order, then a lap's phase rows; ``only``: just these CutSet rows."""
         a, b = cuts.coefficients()
-        ks = self.ks[cuts.term]
-        # the cut rows z_k >= a + b x_j(k) as b x_j(k) - z_k <= -a, in CSR arrays (two entries per row)
+        term = cuts.term
+        if only is not None:
+            a, b, term = a[only], b[only], term[only]
+        m = len(term)
+        ks = self.ks[term]
         indices = np.column_stack([self.xi(ks, self.j), self.zi(ks)]).ravel()
         data = np.column_stack([b, -np.ones(m)]).ravel()
         indptr = np.arange(0, 2 * m + 1, 2)
         b_cut = -a
-        if self.phase_rows:  # the phase rows after the cut rows (their duals: the leaf's sigma)
+        if self.phase_rows and only is None:  # the phase rows after the cut rows (their duals: the leaf's sigma)
             P_ = self.A_phase
-            indptr = np.r_[indptr, 2 * m + P_.indptr[1:]]
-            indices, data = np.r_[indices, P_.indices], np.r_[data, P_.data]
-            b_cut = np.r_[b_cut, np.zeros(self.phase_rows)]
-        A_cut = (indptr, indices, data)
+            indptr = np.concatenate([indptr, 2 * m + P_.indptr[1:]])
+            indices, data = np.concatenate([indices, P_.indices]), np.concatenate([data, P_.data])
+            b_cut = np.concatenate([b_cut, np.zeros(self.phase_rows)])
+        return (indptr, indices, data), b_cut
+
+    def solve(self, lo_k, hi_k, cuts, elastic=False, fresh=False, loose=False, start=None, added=None):
+        """One LP on the node's :class:`~finite_empc.continuous._cuts.CutSet` ``cuts``: ``(res, lam, nu)``, the
+        duals of the dynamics and of the cut rows (in the CutSet's order, then a lap's phase rows; None if the LP
+        failed). :meth:`bound` turns them into the leaf's bound.
+
+        ``start``: the parent's :class:`_Start`; the persistent model goes back
+        to the parent's last LP and its basis, then trades the parent's rows
+        for the node's (:meth:`_from_parent`; new rows start basic).
+        ``added``: ``(positions, rows before)`` from ``CutSet.add_tangents``:
+        a cutting-plane round, whose new rows are appended to the persistent
+        model, which goes on from its basis (``self.row_pos`` tracks which
+        CutSet row each model row is).
+
+        ``fresh``: on a new model (scipy's ``linprog``) instead of the persistent
+        HiGHS one; ``loose``: with HiGHS's default tolerances instead of
+        :data:`HIGHS` (the retries of :func:`_node` when an LP fails).
+        ``elastic``: every state bound becomes a row with a penalised slack, so
+        that an infeasible node still has duals (and a large bound).
+        """
         node_lo, node_hi = self.node_bounds(lo_k, hi_k)
-        self.basis = None
         if not elastic and not fresh and self.lp is not None:
-            keys = cuts.keys()
-            status, x, lam, nu, basis = self.lp.solve(node_lo, node_hi, A_cut, b_cut,
-                                                      None if start is None else start.statuses(keys))
+            if added is not None:
+                inv, before = added
+                new = inv[before:]
+                A_new, b_new = self.rows(cuts, new)
+                status, x, lam, duals = self.lp.solve(None, None, A_new, b_new, append=True)
+                pos = self.row_pos
+                self.row_pos = np.concatenate([np.where(pos >= 0, inv[np.maximum(pos, 0)], pos), new])
+            elif start is not None:
+                restore, delete, self.row_pos, new = self._from_parent(start, cuts)
+                A_new, b_new = self.rows(cuts, new)
+                status, x, lam, duals = self.lp.solve(node_lo, node_hi, A_new, b_new, restore=restore, delete=delete)
+            else:
+                A_cut, b_cut = self.rows(cuts)
+                status, x, lam, duals = self.lp.solve(node_lo, node_hi, A_cut, b_cut)
+                self.row_pos = np.concatenate([np.arange(len(cuts)), -1 - np.arange(self.phase_rows)])
             res = _Result(status, x, "HiGHS (highspy): " + ("infeasible" if status == INFEASIBLE else "failed"))
             if status != OPTIMAL:
-                return res, None, None, None
-            self.basis = _Basis.of(basis, len(self.b_eq), keys, self.lp.basic)
-            return (res, *self._dual_bound(lam, nu, A_cut, b_cut, node_lo, node_hi))
+                return res, None, None
+            nu = np.empty(len(cuts) + self.phase_rows)
+            cut = self.row_pos >= 0
+            nu[self.row_pos[cut]] = duals[cut]
+            nu[len(cuts) - 1 - self.row_pos[~cut]] = duals[~cut]
+            return res, lam, nu
+        A_cut, b_cut = self.rows(cuts)
+        indptr, indices, data = A_cut
         if elastic and not fresh and not loose and self.lp is not None:
             lp, A_ub, b_ub, lo, hi = self._elastic(A_cut, b_cut, node_lo, node_hi)
-            status, x, lam, nu, _ = lp.solve(lo, hi, A_ub, b_ub)
+            status, x, lam, nu = lp.solve(lo, hi, A_ub, b_ub)
             res = _Result(status, x, "HiGHS (highspy), elastic: " + ("infeasible" if status == INFEASIBLE else "failed"))
             if status != OPTIMAL:
-                return res, None, None, None
-            return (res, *self._dual_bound(lam, nu[:len(b_cut)], A_cut, b_cut, node_lo, node_hi))
+                return res, None, None
+            return res, lam, nu[:len(b_cut)]
         linprog, coo = _linprog()
         from scipy.sparse import csr_matrix
 
@@ -232,10 +254,43 @@ class _Problem:
         res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=self.b_eq, bounds=np.column_stack([lo, hi]),
                       method="highs", options={} if loose else HIGHS)
         if res.status != 0:
-            return res, None, None, None
-        lam = np.asarray(res.eqlin.marginals, dtype=float)
-        nu = np.asarray(res.ineqlin.marginals, dtype=float)[:len(b_cut)]
-        return (res, *self._dual_bound(lam, nu, A_cut, b_cut, node_lo, node_hi))
+            return res, None, None
+        return res, np.asarray(res.eqlin.marginals, dtype=float), np.asarray(res.ineqlin.marginals, dtype=float)[
+            :len(b_cut)]
+
+    def bound(self, cuts, lam, nu, lo_k, hi_k):
+        """``(lam (N, n), nu <= 0, bound)`` of an LP's duals on the node (:meth:`_dual_bound` with its rows)."""
+        A_cut, b_cut = self.rows(cuts)
+        return self._dual_bound(lam, nu, A_cut, b_cut, *self.node_bounds(lo_k, hi_k))
+
+    def final_basis(self, cuts) -> _Start:
+        """The persistent model's state after a node's last LP, for its children (:meth:`_from_parent`)."""
+        pos = self.row_pos
+        return _Start(cuts, pos.astype(np.int32), self.lp.basis(), cuts.key_array()[pos[pos >= 0]].tolist())
+
+    def _from_parent(self, start: _Start, cuts):
+        """How a node's first LP starts from its parent's last one: ``(restore, delete, row_pos, new)``, the
+        parent's rows in the model's order and its basis, the model rows to delete (those the node does not have),
+        the node's CutSet row of each model row afterwards, and the node's rows to add (see ``NodeLP.solve``)."""
+        parent, pos = start.cuts, start.row_pos.astype(np.intp)
+        A, b = self.rows(parent)  # every row has two entries (a cut's x_j and z, a phase row's two x_j): reorder
+        order = np.where(pos >= 0, pos, len(parent) - 1 - pos)
+        if len(A[1]) != 2 * len(order):
+            raise AssertionError(f"node LP rows with {len(A[1])} entries, expected two per row ({len(order)})")
+        indices, data = A[1].reshape(-1, 2)[order].ravel(), A[2].reshape(-1, 2)[order].ravel()
+        restore = ((np.arange(0, 2 * len(order) + 1, 2), indices, data), b[order], start.basis)
+        cut = np.flatnonzero(pos >= 0)
+        where = {k: i for i, k in enumerate(cuts.key_array().tolist())}  # key bytes -> the node's CutSet row
+        child = np.fromiter((where.get(k, -1) for k in start.keys), dtype=np.intp, count=len(cut))
+        stays = child >= 0
+        delete = cut[~stays]
+        mapped = pos.copy()
+        mapped[cut[stays]] = child[stays]
+        have = np.zeros(len(cuts), dtype=bool)
+        have[child[stays]] = True
+        new = np.flatnonzero(~have)
+        row_pos = np.concatenate([np.delete(mapped, delete), new])
+        return restore, delete, row_pos, new
 
     def _elastic(self, A_cut, b_cut, node_lo, node_hi, model=True):
         """The elastic LP of a node: every state bound as rows ``x >= lo - s``, ``x <= hi + t`` with the slacks
@@ -273,11 +328,8 @@ class _Problem:
 
         ``nu`` holds the cut rows' duals, then the phase rows' (for a lap)."""
         nu = np.minimum(nu, 0.0)
-        if isinstance(A_cut, tuple):  # CSR arrays: A_cut^T nu by a bincount over the entries
-            indptr, indices, data = A_cut
-            cut_r = np.bincount(indices, weights=data * np.repeat(nu, np.diff(indptr)), minlength=self.V)
-        else:
-            cut_r = A_cut.T @ nu
+        indptr, indices, data = A_cut  # CSR arrays: A_cut^T nu by a bincount over the entries
+        cut_r = np.bincount(indices, weights=data * np.repeat(nu, np.diff(indptr)), minlength=self.V)
         r = self.c - self.A_eqT @ lam - cut_r
         bound = self.const + lam @ self.b_eq + nu @ b_cut + np.minimum(r * lo, r * hi).sum()
         return lam.reshape(self.N, self.n), nu, float(bound)
@@ -296,7 +348,17 @@ class _Problem:
         """``x_j`` at the cubic terms of a plan (for branching around it)."""
         if self.periodic:
             return plan[0][:, self.j]
-        return self.model.simulate(self.x0, plan)[1:self.N, self.j]
+        return self.simulate(plan)[1:self.N, self.j]
+
+    def simulate(self, u):
+        """States ``x_0..x_N`` of inputs ``u`` by the structure's ``A x + B u`` (the dynamics the certificate
+        proves; ``check_structure`` holds the model's ``f`` to them), a numpy loop without the model's checks."""
+        A, B = self.s.A, self.s.B
+        xs = np.empty((self.N + 1, self.n))
+        xs[0] = x = self.x0
+        for k in range(self.N):
+            xs[k + 1] = x = A @ x + B @ u[k]
+        return xs
 
     def plan(self, u):
         """``(value, plan)``: inputs clipped into ``U`` and simulated (inf if a state leaves ``X``).
@@ -318,32 +380,23 @@ class _Problem:
         u = model.clip_input(np.asarray(u, dtype=float).reshape(self.N, self.m))
         if self.first is not None:
             u[0] = np.clip(u[0], *self.first)
-        xs = model.simulate(self.x0, u)
-        if model.trajectory_violation(xs, u) > 0:
-            return math.inf, u
+        xs = self.simulate(u)
+        if model.admissible is not None:
+            if model.trajectory_violation(xs, u) > 0:
+                return math.inf, u
+        elif not (np.all(np.isfinite(xs)) and np.all(xs >= model.state_lo) and np.all(xs <= model.state_hi)):
+            return math.inf, u  # (u is clipped into U)
         return float(self.const + np.dot(self.w[1:] * self.s.scale, xs[1:self.N, self.j] ** 3)), u
 
 
-class _Basis(NamedTuple):
-    """A simplex basis of a node LP, its cut rows by key (``CutSet.keys``), so that a child with other rows can start
-    from it: lists of ``HighsBasisStatus`` as highspy returns them; ``basic`` is the status of a row it does not know."""
+class _Start(NamedTuple):
+    """What a child needs to start from its parent's last LP: the parent's CutSet, the CutSet row of each of the
+    persistent model's cut rows (``-1 - i``: phase row ``i``), the final ``HighsBasis`` and the cut rows' keys."""
 
-    cols: list
-    base: list              # the dynamics rows
-    cuts: dict              # cut row key -> status
-    rest: list              # the phase rows of a lap (after the cut rows)
-    basic: object
-
-    @classmethod
-    def of(cls, basis, base: int, keys: list, basic) -> "_Basis":
-        cols, rows = basis
-        m = len(keys)
-        return cls(cols, rows[:base], dict(zip(keys, rows[base:base + m])), rows[base + m:], basic)
-
-    def statuses(self, keys: list) -> tuple:
-        """``(column statuses, row statuses)`` for a node LP whose cut rows have these keys (new rows basic)."""
-        get, basic = self.cuts.get, self.basic
-        return self.cols, self.base + [get(k, basic) for k in keys] + self.rest
+    cuts: CutSet
+    row_pos: np.ndarray
+    basis: object
+    keys: list              # the key bytes (``CutSet.key_array``) of the model's cut rows, in the model's order
 
 
 def _leaf(P, cuts, lam, nu, bound):
@@ -374,44 +427,50 @@ def _box_leaf(P, lo_k, hi_k, solves):
 def _node(P, lo_k, hi_k, inherited, start=None):
     """Solve a node: cuts, cutting-plane rounds; ``(value, leaf, x_j, gaps, inputs)`` (value inf if infeasible).
 
-    ``inherited``: the parent's CutSet; ``start``: the parent's final basis (the first LP starts from it, each
-    further round from the round before; the leaf keeps its own as ``leaf._basis`` for its children)."""
+    ``inherited``: the parent's CutSet; ``start``: the parent's final basis (the first LP starts from it; each
+    further round appends its tangents to the persistent model, which goes on from its own basis; the leaf keeps
+    its final basis as ``leaf._basis`` for its children). Only the last LP's duals are turned into a bound."""
     if np.any(lo_k > hi_k):  # a lap's box that phase_box emptied: no lap of the fixed phase, a leaf of its own
         return (math.inf, Leaf(cuts={}, lam=np.zeros((P.N, P.n)), nu=np.zeros(0), bound=math.inf), 0.5 * (lo_k + hi_k),
                 np.zeros(P.T), None, 0)
     cuts = CutSet.for_node(lo_k, hi_k, inherited)
-    solves = 0
+    solves, added, persistent = 0, None, P.lp is not None
     for rnd in range(CUT_ROUNDS):
-        res, lam, nu, bound = P.solve(lo_k, hi_k, cuts, start=start)
-        start = P.basis
+        res, lam, nu = P.solve(lo_k, hi_k, cuts, start=start, added=added)
         solves += 1
         if res.status != 0 or rnd == CUT_ROUNDS - 1:
             break
         x, u, z = P.split(res.x)
         xj = x[:P.T, P.j]
-        if not cuts.add_tangents(xj, P.tw * P.s.scale * (xj ** 3 - z) > CUT_GAP):
+        before = len(cuts)
+        inv = cuts.add_tangents(xj, P.tw * P.s.scale * (xj ** 3 - z) > CUT_GAP)
+        if inv is None:
             break
+        added = (inv, before) if persistent else None
+    basis = P.final_basis(cuts) if persistent and res.status == 0 else None
     if res.status not in (0, 2):  # the persistent HiGHS model failed: once more on a fresh model
-        res, lam, nu, bound = P.solve(lo_k, hi_k, cuts, fresh=True)
+        res, lam, nu = P.solve(lo_k, hi_k, cuts, fresh=True)
         solves += 1
     if res.status == 2:  # infeasible: the elastic LP's duals still give a valid (large) bound
-        res, lam, nu, bound = P.solve(lo_k, hi_k, cuts, elastic=True)
+        res, lam, nu = P.solve(lo_k, hi_k, cuts, elastic=True)
         solves += 1
         if res.status != 0:  # measured once (undiscounted N = 27, a margin search): HiGHS "Not Set"
-            res, lam, nu, bound = P.solve(lo_k, hi_k, cuts, elastic=True, loose=True)
+            res, lam, nu = P.solve(lo_k, hi_k, cuts, elastic=True, loose=True)
             solves += 1
         if res.status == 0:
             # branch on the widest interval next (midpoints, widths in place of the LP point and its gaps)
+            lam, nu, bound = P.bound(cuts, lam, nu, lo_k, hi_k)
             return (bound, _leaf(P, cuts, lam, nu, bound), 0.5 * (lo_k + hi_k), hi_k - lo_k, None,
                     solves)
     if res.status != 0:
         return _box_leaf(P, lo_k, hi_k, solves)
+    lam, nu, bound = P.bound(cuts, lam, nu, lo_k, hi_k)
     x, u, z = P.split(res.x)
     xj = x[:P.T, P.j]
     gaps = P.tw * P.s.scale * (xj ** 3 - z)
     u = P.candidate(x, u)
     leaf = _leaf(P, cuts, lam, nu, bound)
-    object.__setattr__(leaf, "_basis", P.basis)
+    object.__setattr__(leaf, "_basis", basis)
     return bound, leaf, xj, gaps, u, solves
 
 

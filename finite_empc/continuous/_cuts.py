@@ -90,19 +90,20 @@ class CutSet:
         first = _first_occurrences(term, kind, p, rank)
         return cls(term[first], kind[first], p[first], q[first], rank[first], lo, hi, t0)
 
-    def add_tangents(self, points: np.ndarray, want: np.ndarray) -> int:
+    def add_tangents(self, points: np.ndarray, want: np.ndarray):
         """Add the tangent at ``points[t]`` for each term with ``want[t]`` where it is valid and new (one cutting-plane
-        round, appended after the term's cuts); returns how many were added."""
+        round, appended after the term's cuts). Returns None if none was added, else the new position of each row
+        (the rows before the call, then the added ones in term order)."""
         points = np.asarray(points, dtype=float) + 0.0
         t = np.flatnonzero(want & ~np.isnan(self.t0))
         t = t[(self.t0[t] <= points[t]) & (points[t] <= self.hi[t])]
         if not len(t):
-            return 0
+            return None
         present = np.zeros(len(points), dtype=bool)
         present[self.term[(self.kind == TANGENT) & (self.p == points[self.term])]] = True
         t = t[~present[t]]
         if not len(t):
-            return 0
+            return None
         top = self.rank.max() + 1.0
         term = np.r_[self.term, t]
         order = np.lexsort((np.r_[self.rank, top + np.arange(len(t))], term))
@@ -111,7 +112,9 @@ class CutSet:
         self.p = np.r_[self.p, points[t]][order]
         self.q = np.r_[self.q, np.full(len(t), np.nan)][order]
         self.rank = np.r_[self.rank, top + np.arange(len(t))][order]
-        return len(t)
+        inv = np.empty(len(order), dtype=np.intp)
+        inv[order] = np.arange(len(order))
+        return inv
 
     def coefficients(self) -> tuple:
         """``(a, b)`` of the rows ``z >= a + b x`` in floats (``_envelope.cut_coefficients``, vectorised)."""
@@ -123,10 +126,12 @@ class CutSet:
         b = np.where(tang, 3.0 * p * p, b_sec)
         return a, b
 
-    def keys(self) -> list:
-        """One hashable key per row (``(term, kind, p, q)``, ``q = 0`` for a tangent): equal keys, equal rows."""
+    def key_array(self) -> np.ndarray:
+        """One key per row, ``(term, kind, p, q)`` (``q = 0`` for a tangent) as a 32-byte record: equal bytes,
+        equal rows (``.tolist()`` gives hashable ``bytes``)."""
         q = np.where(self.kind == TANGENT, 0.0, self.q)
-        return list(zip(self.term.tolist(), self.kind.tolist(), self.p.tolist(), q.tolist()))
+        K = np.ascontiguousarray(np.column_stack([self.term.astype(float), self.kind.astype(float), self.p, q]))
+        return K.view(np.dtype((np.void, 32))).ravel()
 
     def used(self, rows: np.ndarray, ks: np.ndarray) -> dict:
         """``{k: [cut, ...]}`` of the given rows (in row order) as the certificate's tuples; ``ks[t]`` is the stage

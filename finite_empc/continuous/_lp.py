@@ -8,12 +8,13 @@ start: neighbouring nodes differ in a few bounds and cuts). scipy's
 solve on these small LPs. Without highspy, :func:`node_lp` returns None and
 the caller uses ``linprog``.
 
-A node may pass a starting basis (its parent's final one, mapped to its rows
-by the caller; rows without a status start basic): HiGHS takes it as an
-*alien* basis and repairs it where it is not a basis of the new rows. Measured
-(undiscounted N = 21 from ``x0^1``): 48 simplex iterations per node LP when
-each LP started from the previous one's statuses with its cut rows re-added
-(basic), 6.6 from the parent's basis; the node LPs took 5.0 s instead of 8.3 s.
+A node starts from its parent's final basis: the model is put back into the
+parent's last LP (its rows and its ``HighsBasis``), the rows the child does not
+have are deleted and its new ones added, and HiGHS keeps the statuses of the
+rows that stay (new rows start basic). Measured (undiscounted N = 21 from
+``x0^1``): 48 simplex iterations per node LP when each LP started from the
+previous one's statuses with its cut rows re-added, 6.6 from the parent's
+basis; the node LPs took 5.0 s instead of 8.3 s.
 
 The duals follow HiGHS's convention ``col_dual = c - A^T row_dual``, the same
 as ``linprog``'s marginals: ``row_dual <= 0`` on an active ``<=`` row.
@@ -69,7 +70,6 @@ class NodeLP:
                            ("dual_feasibility_tolerance", tolerance)):
             h.setOptionValue(key, value)
         self.h, self.inf, self.status, self.highspy = h, highspy.kHighsInf, highspy.HighsModelStatus, highspy
-        self.basic = highspy.HighsBasisStatus.kBasic
         V = len(c)
         self.cols = np.arange(V, dtype=np.int32)
         ok = highspy.HighsStatus.kOk
@@ -83,17 +83,8 @@ class NodeLP:
             raise RuntimeError(f"HiGHS rejected the node LP's columns or rows (statuses {calls})")
         self.base, self.cuts = A.shape[0], 0
 
-    def solve(self, lo, hi, A_cut, b_cut, start=None):
-        """``(status, x, row duals of the dynamics, row duals of the cuts, basis)``; ``status`` OPTIMAL, INFEASIBLE or
-        FAILED.
-
-        ``A_cut``: the cut rows as a scipy sparse matrix or as CSR arrays ``(indptr, indices, data)``. ``start``:
-        ``(column statuses, row statuses)``, lists of ``HighsBasisStatus`` (rows: the dynamics, then the cut rows),
-        the starting basis; ``basis``: the final one in the same form (None unless OPTIMAL)."""
-        h = self.h
-        h.changeColsBounds(len(self.cols), self.cols, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
-        if self.cuts:
-            h.deleteRows(self.cuts, np.arange(self.base, self.base + self.cuts, dtype=np.int32))
+    def _add(self, A_cut, b_cut) -> None:
+        """Append cut rows (CSR arrays ``(indptr, indices, data)`` or a scipy sparse matrix) ``<= b_cut``."""
         if isinstance(A_cut, tuple):
             indptr, indices, data = A_cut
         else:
@@ -101,23 +92,55 @@ class NodeLP:
             indptr, indices, data = A.indptr, A.indices, A.data
         m = len(indptr) - 1
         if m:
-            h.addRows(m, np.full(m, -self.inf), np.asarray(b_cut, dtype=float), int(indptr[-1]),
-                      np.asarray(indptr[:-1], dtype=np.int32), np.asarray(indices, dtype=np.int32),
-                      np.asarray(data, dtype=float))
-        self.cuts = m
-        if start is not None:
-            basis = self.highspy.HighsBasis()
-            basis.col_status, basis.row_status = start
-            basis.alien = True
+            self.h.addRows(m, np.full(m, -self.inf), np.asarray(b_cut, dtype=float), int(indptr[-1]),
+                           np.asarray(indptr[:-1], dtype=np.int32), np.asarray(indices, dtype=np.int32),
+                           np.asarray(data, dtype=float))
+        self.cuts += m
+
+    def _clear(self) -> None:
+        if self.cuts:
+            self.h.deleteRows(self.cuts, np.arange(self.base, self.base + self.cuts, dtype=np.int32))
+            self.cuts = 0
+
+    def solve(self, lo, hi, A_cut, b_cut, *, append=False, restore=None, delete=None):
+        """``(status, x, row duals of the dynamics, row duals of the cuts)``; ``status`` OPTIMAL, INFEASIBLE or FAILED.
+
+        The model's cut rows are replaced by ``A_cut x <= b_cut`` (CSR arrays ``(indptr, indices, data)`` or a scipy
+        sparse matrix) and the column bounds set to ``lo``, ``hi``; the simplex starts from the basis HiGHS kept
+        (the columns' and the dynamics rows' statuses of the previous LP). Other starts:
+
+        * ``append``: the rows are added after the model's cut rows (bounds unchanged, ``lo``, ``hi`` unused): a
+          cutting-plane round, continuing from the model's basis;
+        * ``restore = (rows, b, basis)``: the model is first put back into the state of an earlier LP (its cut
+          rows in its order, and its final basis from :meth:`basis`), then the cut rows at the positions
+          ``delete`` are deleted and ``A_cut`` is appended; HiGHS keeps the statuses of the rows that stay, and
+          the new rows start basic (a child node starting from its parent's basis).
+
+        The duals of the cut rows are in the model's order (the rows that stayed, then the new ones)."""
+        h = self.h
+        if restore is not None:
+            rows, b, basis = restore
+            self._clear()
+            self._add(rows, b)
             h.setBasis(basis)
+            if delete is not None and len(delete):
+                h.deleteRows(len(delete), (self.base + np.asarray(delete)).astype(np.int32))
+                self.cuts -= len(delete)
+        elif not append:
+            self._clear()
+        if not append:
+            h.changeColsBounds(len(self.cols), self.cols, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
+        self._add(A_cut, b_cut)
         h.run()
         status = h.getModelStatus()
         if status == self.status.kInfeasible:
-            return INFEASIBLE, None, None, None, None
+            return INFEASIBLE, None, None, None
         if status != self.status.kOptimal:
-            return FAILED, None, None, None, None
+            return FAILED, None, None, None
         sol = h.getSolution()
         duals = np.asarray(sol.row_dual, dtype=float)
-        b = h.getBasis()
-        basis = (b.col_status, b.row_status)
-        return OPTIMAL, np.asarray(sol.col_value, dtype=float), duals[:self.base], duals[self.base:], basis
+        return OPTIMAL, np.asarray(sol.col_value, dtype=float), duals[:self.base], duals[self.base:]
+
+    def basis(self):
+        """The model's current simplex basis (a ``HighsBasis``, for ``restore``)."""
+        return self.h.getBasis()

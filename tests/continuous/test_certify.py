@@ -258,14 +258,14 @@ def test_node_lps_that_fail_fall_back_to_valid_leaves(osc, monkeypatch):
     orig, calls = bnb._Problem.solve, {"n": 0, "elastic": 0, "fresh": 0, "box": 0}
     box = bnb._box_leaf
 
-    def flaky(self, lo_k, hi_k, cuts, elastic=False, fresh=False, loose=False, start=None):
+    def flaky(self, lo_k, hi_k, cuts, elastic=False, fresh=False, loose=False, start=None, added=None):
         calls["n"] += 1
         calls["elastic"] += elastic and loose
         calls["fresh"] += fresh
-        res, *rest = orig(self, lo_k, hi_k, cuts, elastic, fresh, loose, start)
+        res, *rest = orig(self, lo_k, hi_k, cuts, elastic, fresh, loose, start, added)
         # the tight elastic LPs, every third LP on the persistent model and every other fresh retry fail
         if (elastic and not loose) or (not elastic and (calls["n"] % 3 == 0 if not fresh else calls["n"] % 2 == 0)):
-            return bnb._Result(4, None, "forced failure"), None, None, None
+            return bnb._Result(4, None, "forced failure"), None, None
         return (res, *rest)
 
     def counted(*args):

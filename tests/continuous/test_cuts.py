@@ -50,8 +50,13 @@ def test_cutset_equals_the_scalar_cuts(pairs, points, want, shrink):
     parent = CutSet.for_node(lo, hi)
     ref = scalar_node(lo, hi, {})
     assert as_rows(parent, T) == ref
-    assert parent.add_tangents(points, want) == scalar_round(ref, lo, hi, points, want)
+    before = parent.key_array().tolist()
+    inv = parent.add_tangents(points, want)
+    assert (0 if inv is None else len(inv) - len(before)) == scalar_round(ref, lo, hi, points, want)
     assert as_rows(parent, T) == ref
+    if inv is not None:  # the positions returned: each row before the call is where they say
+        after = parent.key_array().tolist()
+        assert [after[i] for i in inv[:len(before)]] == before
     # a child: the intervals shrunk towards their lower end, with the parent's cuts (and its round's tangents)
     clo, chi = lo, lo + np.array(shrink[:T]) * (hi - lo)
     child = CutSet.for_node(clo, chi, parent)
@@ -66,8 +71,8 @@ def test_repeated_and_signed_zero_tangents_are_not_added_twice():
     lo, hi = np.array([0.0, -0.5]), np.array([1.0, 1.0])
     cs = CutSet.for_node(lo, hi)
     n = len(cs)
-    assert cs.add_tangents(np.array([-0.0, 0.25]), np.array([True, True])) == 0  # both exist: 0.0 and t0 = 0.25
-    assert cs.add_tangents(np.array([0.3, 0.3]), np.array([True, False])) == 1
+    assert cs.add_tangents(np.array([-0.0, 0.25]), np.array([True, True])) is None  # both exist: 0.0, t0 = 0.25
+    assert len(cs.add_tangents(np.array([0.3, 0.3]), np.array([True, False]))) == n + 1
     assert len(cs) == n + 1 and as_rows(cs, 2)[0][-1] == ("tangent", 0.3)
 
 
