@@ -50,7 +50,7 @@ zero input, and (c) the certifier's plan when it is available. Reported:
     (``optimal_periodic_orbit(m, p, solver="global")``, time limit
     ``--certifier-time-limit``) with the lap's phase fixed
     (``Certificate.phase_fixed``, the default) and, right after it on the same
-    ``p``, without (``_bnb.PHASE_FIX = False``, the search before the phase
+    ``p``, without (``_relaxation.PHASE_FIX = False``, the search before the phase
     fix): value, verified bound, gap, nodes and time of each, and the ratios.
 
 SCIP's solutions meet its constraints only to its feasibility tolerance
@@ -217,7 +217,7 @@ def summary(rows, configs):
 
 def periods(ps, time_limit):
     """Part (d): certified l^p with the phase fixed and without, back to back per p."""
-    import finite_empc.continuous._bnb as bnb
+    import finite_empc.continuous._relaxation as bnb
     from finite_empc.continuous import optimal_periodic_orbit
 
     m = oscillator_model()

@@ -253,9 +253,10 @@ def test_node_lps_that_fail_fall_back_to_valid_leaves(osc, monkeypatch):
     failed LP is retried on a fresh model, an elastic one with HiGHS's default tolerances, and a node whose LPs all
     fail becomes a leaf with the box's own bound (zero duals), split further: still a proof, never a crash."""
     import finite_empc.continuous._bnb as bnb
+    import finite_empc.continuous._relaxation as rel
 
     exact = solve_ocp(osc, "x0^2", 9, "undiscounted", solver="global")
-    orig, calls = bnb._Problem.solve, {"n": 0, "elastic": 0, "fresh": 0, "box": 0}
+    orig, calls = rel.Relaxation.solve, {"n": 0, "elastic": 0, "fresh": 0, "box": 0}
     box = bnb._box_leaf
 
     def flaky(self, lo_k, hi_k, cuts, elastic=False, fresh=False, loose=False, start=None, added=None):
@@ -265,14 +266,14 @@ def test_node_lps_that_fail_fall_back_to_valid_leaves(osc, monkeypatch):
         res, *rest = orig(self, lo_k, hi_k, cuts, elastic, fresh, loose, start, added)
         # the tight elastic LPs, every third LP on the persistent model and every other fresh retry fail
         if (elastic and not loose) or (not elastic and (calls["n"] % 3 == 0 if not fresh else calls["n"] % 2 == 0)):
-            return bnb._Result(4, None, "forced failure"), None, None
+            return rel.Result(4, None, "forced failure"), None, None
         return (res, *rest)
 
     def counted(*args):
         calls["box"] += 1
         return box(*args)
 
-    monkeypatch.setattr(bnb._Problem, "solve", flaky)
+    monkeypatch.setattr(rel.Relaxation, "solve", flaky)
     monkeypatch.setattr(bnb, "_box_leaf", counted)
     plan = solve_ocp(osc, "x0^2", 9, "undiscounted", solver="global")
     proven = check_certificate(plan.certificate)
@@ -331,7 +332,7 @@ def test_infeasible_start_is_proven_infeasible(osc):
 
 
 def test_scipy_fallback_gives_the_same_certified_value(osc, plan8, monkeypatch):
-    monkeypatch.setattr("finite_empc.continuous._bnb.node_lp", lambda *args: None)  # as without highspy
+    monkeypatch.setattr("finite_empc.continuous._relaxation.node_lp", lambda *args: None)  # as without highspy
     plan = solve_ocp(osc, "x0^1", 8, "undiscounted", solver="global")
     assert plan.certified and abs(plan.value - plan8.value) <= 1e-9 and plan.bound <= plan8.value
 
@@ -358,10 +359,10 @@ def test_certified_periodic_orbits_match_the_paper(osc):
 def test_a_lap_with_its_phase_fixed_gives_the_same_certified_value(osc, monkeypatch, fix):
     """Certificate.phase_fixed: the bound over the laps whose x_1(0) is least is one on l^p (every orbit has
     such a phase); the search with the phase rows proves the same l^p in fewer nodes."""
-    import finite_empc.continuous._bnb as bnb
+    import finite_empc.continuous._relaxation as rel
     from finite_empc.continuous import optimal_periodic_orbit
 
-    monkeypatch.setattr(bnb, "PHASE_FIX", fix)
+    monkeypatch.setattr(rel, "PHASE_FIX", fix)
     o = optimal_periodic_orbit(osc, 5, solver="global")
     assert o.certified and o.gap <= 1e-9
     assert o.l_star == pytest.approx(-0.0215435296, abs=1e-9)  # REPORT.md, Fig. 'optimal_period_length'
