@@ -67,8 +67,8 @@ TIME_LIMIT = 60.0
 LONG_TIME_LIMIT = 900.0
 #: Fig. 'ss': the initial states whose printed loop (undiscounted, N = 27) is checked against the certified MPC (the
 #: paper: from x0^2 trapped in a 6-periodic orbit around x0^1; the grid and local loops reach the optimal orbit).
-#: Measured in a --certify run (session 10): 180-1186 s per state (optimum and margin); steps 0-4 agree, step 5's
-#: optimum reached gap 0.10 within LONG_TIME_LIMIT (undetermined).
+#: Measured in a --certify run (session 11, warm-started node LPs): 89-422 s per state (optimum and margin), all six
+#: states agree, the loop is confirmed (session 10: 180-1186 s, step 5's optimum at gap 0.10 after LONG_TIME_LIMIT).
 SS_CHECKS = ("x0^2",)
 #: ... at the paper's horizon of Fig. 'ss'.
 SS_HORIZON = PAPER_SS_HORIZON
