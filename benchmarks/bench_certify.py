@@ -217,18 +217,18 @@ def summary(rows, configs):
 
 def periods(ps, time_limit):
     """Part (d): certified l^p with the phase fixed and without, back to back per p."""
-    import finite_empc.continuous._relaxation as bnb
+    import finite_empc.continuous._relaxation as rel
     from finite_empc.continuous import optimal_periodic_orbit
 
     m = oscillator_model()
     print(f"\n(d) certified l^p with the lap's phase fixed and without (time limit {time_limit:g} s)")
     print(f"{'p':>3} {'phase':>6} {'l^p':>14} {'bound':>14} {'gap':>8} {'certified':>9} {'nodes':>7} {'s':>6}")
-    saved = bnb.PHASE_FIX
+    saved = rel.PHASE_FIX
     try:
         for p in ps:
             got = {}
             for fix in (True, False):
-                bnb.PHASE_FIX = fix
+                rel.PHASE_FIX = fix
                 t = time.perf_counter()
                 o = optimal_periodic_orbit(m, p, solver="global", time_limit=time_limit)
                 got[fix] = (o.nodes, time.perf_counter() - t)
@@ -237,7 +237,7 @@ def periods(ps, time_limit):
             print(f"    p = {p}: {got[False][0] / max(got[True][0], 1):.1f}x fewer nodes, "
                   f"{got[False][1] / got[True][1]:.1f}x less time with the phase fixed")
     finally:
-        bnb.PHASE_FIX = saved
+        rel.PHASE_FIX = saved
 
 
 def main(argv=None):

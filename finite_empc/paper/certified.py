@@ -63,7 +63,8 @@ FOLLOW_TIES = 128
 #: Seconds per certified solve.
 TIME_LIMIT = 60.0
 #: ... and at the horizons of LONG_HORIZONS (measured at N = 27 with the other core busy: the optimum 207 s, the
-#: margin 740 s for its two half-boxes; N = 21: 34 s and 183 s; N = 15: 7 s and 15 s).
+#: margin 740 s for its two half-boxes; N = 21: 34 s and 183 s; N = 15: 7 s and 15 s; session 11, node LPs
+#: warm-started: the whole loops N = 15, 21, 27 in 8, 36, 166 s).
 LONG_TIME_LIMIT = 900.0
 #: Fig. 'ss': the initial states whose printed loop (undiscounted, N = 27) is checked against the certified MPC (the
 #: paper: from x0^2 trapped in a 6-periodic orbit around x0^1; the grid and local loops reach the optimal orbit).
