@@ -69,7 +69,8 @@ def _leaf(P, cuts, lam, nu, bound):
     lam, nu = (np.ldexp(np.round(np.ldexp(v, DUAL_BITS)), -DUAL_BITS) for v in (lam, nu))
     nu, sigma = nu[:len(cuts)], nu[len(cuts):]  # the cut rows' duals, the phase rows' (a lap only)
     keep = np.flatnonzero(nu < 0)
-    leaf = Leaf(cuts=cuts.used(keep, P.ks), lam=lam, nu=nu[keep], bound=bound, sigma=np.minimum(sigma, 0.0) if len(sigma) else None)
+    leaf = Leaf(cuts=cuts.used(keep, P.ks), lam=lam, nu=nu[keep], bound=bound,
+                sigma=np.minimum(sigma, 0.0) if len(sigma) else None)
     object.__setattr__(leaf, "_all", cuts)
     return leaf
 

@@ -13,8 +13,8 @@ parent's last LP (its rows and its ``HighsBasis``), the rows the child does not
 have are deleted and its new ones added, and HiGHS keeps the statuses of the
 rows that stay (new rows start basic). Measured (undiscounted N = 21 from
 ``x0^1``): 48 simplex iterations per node LP when each LP started from the
-previous one's statuses with its cut rows re-added, 6.6 from the parent's
-basis; the node LPs took 5.0 s instead of 8.3 s.
+previous one's statuses with its cut rows re-added, 6.6-8.3 from the
+parent's basis; the node LPs took 5.0 s instead of 8.3 s.
 
 The duals follow HiGHS's convention ``col_dual = c - A^T row_dual``, the same
 as ``linprog``'s marginals: ``row_dual <= 0`` on an active ``<=`` row.
@@ -69,7 +69,7 @@ class NodeLP:
         for key, value in (("output_flag", False), ("primal_feasibility_tolerance", tolerance),
                            ("dual_feasibility_tolerance", tolerance)):
             h.setOptionValue(key, value)
-        self.h, self.inf, self.status, self.highspy = h, highspy.kHighsInf, highspy.HighsModelStatus, highspy
+        self.h, self.inf, self.status = h, highspy.kHighsInf, highspy.HighsModelStatus
         V = len(c)
         self.cols = np.arange(V, dtype=np.int32)
         ok = highspy.HighsStatus.kOk
