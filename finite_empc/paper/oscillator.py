@@ -45,8 +45,9 @@ __all__ = ["WAIT_HORIZON", "wait_or_leave", "PeriodFigure", "fig_optimal_period_
 #: The horizon where the paper's undiscounted MPC leaves x0^1 (Fig. 'aap') and the exact grid optimum waits.
 WAIT_HORIZON = 9
 #: Seconds per certified ``l^p`` (Fig. 'optimal_period_length'): p = 1..8 need at most 8 s each; p = 13 took
-#: 39-55 s alone and reached gap 9.5e-7 within 60 s inside the ``--certify`` run on a slow machine.
-PERIOD_TIME_LIMIT = 120.0
+#: 39-55 s alone and reached gap 9.5e-7 within 60 s inside the ``--certify`` run on a slow machine; with the
+#: warm-started node LPs (session 11) p = 14 took 54 s, p = 16, 17, 19 144-188 s with both cores busy.
+PERIOD_TIME_LIMIT = 240.0
 
 
 def wait_or_leave(system, solution, i: int, N: int):
@@ -201,13 +202,26 @@ def continuous_period_costs(run: Run, grid, grid_costs, periods) -> tuple:
     tasks = [("local", len(grid_costs.periods))] + [("certified", p) for p in sorted(periods, reverse=True)]
     jobs = run.workers(len(tasks))
     run.say(f"Fig. optimal_period_length: continuous l^p, local for p = 1..{len(grid_costs.periods)}"
-            + (f", certified for p = {periods[0]}..{periods[-1]}" if periods else "") + f" on {jobs} process(es)")
+            + (f", certified for p = {_spans(periods)}" if periods else "") + f" on {jobs} process(es)")
     _PERIOD_WORK.update(grid=grid, grid_costs=grid_costs)
     try:
         found = run.map(_period_task, tasks, jobs, "continuous l^p", "tasks")
     finally:
         _PERIOD_WORK.clear()
     return found[0], {p: found[tasks.index(("certified", p))] for p in periods}
+
+
+def _spans(periods) -> str:
+    """``1..14, 16..19`` for the periods 1, 2, ..., 14, 16, 17, 18, 19."""
+    out, ps = [], sorted(periods)
+    start = prev = ps[0]
+    for p in ps[1:] + [None]:
+        if p is not None and p == prev + 1:
+            prev = p
+            continue
+        out.append(f"{start}..{prev}" if prev > start else f"{start}")
+        start = prev = p
+    return ", ".join(out)
 
 
 #: What the period workers read (set before they fork, cleared after).

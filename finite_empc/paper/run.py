@@ -27,7 +27,7 @@ from .motivating import fig_motiv_exmp
 from .oscillator import fig_optimal_period_length, grid_convergence, oscillator_study
 from .report import write_report
 
-__all__ = ["QUALITY", "FIGURES", "PROGRESS_EVERY", "Run", "reproduce"]
+__all__ = ["QUALITY", "FIGURES", "PROGRESS_EVERY", "CERTIFY_PERIODS", "Run", "reproduce"]
 
 #: Grid settings per quality. ``aligned``: add the refined continuous orbit's
 #: coordinates to the grid axes (``harmonic_oscillator(orbit_points=True)``),
@@ -51,6 +51,11 @@ QUALITY = {
                  refine=dict(linear=PAPER_HORIZONS, pstep=range(PAPER_P_STAR, PAPER_HORIZONS.stop),
                                undiscounted=PAPER_HORIZONS)),
 }
+
+#: The periods whose ``l^p`` ``--certify`` certifies (Fig. 'optimal_period_length'): 1..14 and 16..19. Measured
+#: (session 11, warm-started node LPs, limit 180 s, both cores busy): p = 16, 17, 19 certified in 144-188 s; p = 15
+#: and 20 ended at gaps 3.0e-3 and 1.5e-2, so they are left to the local values.
+CERTIFY_PERIODS = (*range(1, 15), 16, 17, 18, 19)
 
 #: The steps of :func:`reproduce`, in the report's order.
 FIGURES = [fig_motiv_exmp, fig_optimal_period_length, oscillator_study, fig_conv_speed, grid_convergence,
@@ -199,7 +204,7 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
 
         # the storage's stored coefficients are proven again as in the default run: a fit from scratch adds about
         # 5 minutes (measured: 12 rounds, 306 s in a --certify run) and no new bound (benchmarks/bench_storage.py --fit)
-        run.settings = {**run.settings, "certified_periods": range(1, 15)}
+        run.settings = {**run.settings, "certified_periods": CERTIFY_PERIODS}
         steps += [certified_oscillator, certified_discounts]
     findings = [step(run) for step in steps]
     report = write_report(run, findings)
