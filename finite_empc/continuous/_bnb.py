@@ -24,8 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._cuts import CutSet
-from ._envelope import convex_from
+from ._cuts import CutSet, convex_start
 from ._relaxation import Relaxation
 from .certificate import Certificate, Leaf, Split, check_certificate, reach_hull
 
@@ -161,7 +160,8 @@ def _split_point(P, t, l, h, at, best_x, tol):
     point = float(np.clip(at, l + 0.05 * (h - l), h - 0.05 * (h - l)))
     if not (l < point < h):
         point = float(0.5 * (l + h))
-    if convex_from(l, h) is not None and l < 0 < h and abs(point - (-l / 2)) < 1e-3 * (h - l):
+    two_parts = not np.isnan(convex_start(np.float64(l), np.float64(h)))  # a secant, then the cube
+    if two_parts and l < 0 < h and abs(point - (-l / 2)) < 1e-3 * (h - l):
         point = float(0.5 * (l + h))
     return point
 

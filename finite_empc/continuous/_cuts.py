@@ -10,12 +10,12 @@ kind, defining points, insertion rank), so that building a node's rows, their
 float coefficients and the tangents of a round are numpy passes over the
 node's terms instead of Python loops per cut.
 
-The rows are the ones the scalar functions of ``_envelope`` define, in the
-same order: per term (ascending), its own cuts (the secant, then the tangents
-of :func:`~finite_empc.continuous._envelope.envelope_cuts` in ascending
-order), then the parent's valid tangents in the parent's order, then those
-of the rounds; a tangent already present is not repeated (tests compare
-with the scalar functions). Only the rows a leaf's duals use leave this
+The rows, per term (ascending): its own cuts (the secant, then tangents at
+``t0``, the midpoint of ``[t0, hi]`` and ``hi``, ascending), then the
+parent's tangents that are valid on it, in the parent's order, then those of
+the rounds; a tangent already present is not repeated
+(``tests/continuous/test_cuts.py`` compares them, row for row, with a scalar
+reference: the code the search used before). Only the rows a leaf's duals use leave this
 module, as the tuples the certificate stores (:meth:`CutSet.used`).
 """
 
@@ -26,18 +26,19 @@ import numpy as np
 __all__ = ["CutSet", "TANGENT", "SECANT"]
 
 TANGENT, SECANT = 0, 1
-#: Tangent points per own interval (``envelope_cuts``' default).
+#: Tangent points per own interval.
 TANGENTS = 3
 
 
 def _left(lo: np.ndarray) -> np.ndarray:
-    """Vectorised ``_envelope._left``: ``lo``, or the float below it where ``-lo/2`` is not exact."""
+    """Where the secants of ``[lo, hi]`` start: ``lo``, or the float just below it where ``-lo/2`` is not a float
+    (a subnormal ``lo`` with an odd last bit), so that ``-p/2`` is exact and the cuts stay provable."""
     return np.where((lo >= 0) | (-2 * (-lo / 2) == lo), lo, np.nextafter(lo, -np.inf))
 
 
 def convex_start(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Vectorised ``_envelope.convex_from``: the start ``t0`` of the convex part, NaN where it is one secant
-    (or the interval is a point)."""
+    """The start ``t0`` of the convex part of the envelope on ``[lo, hi]`` (``-lo/2``, or ``lo`` if ``lo >= 0``),
+    NaN where the envelope is one secant (or the interval is a point)."""
     left = _left(lo)
     t0 = np.where(lo >= 0, lo, -left / 2)
     return np.where((hi > lo) & (t0 < hi), t0, np.nan)
@@ -117,7 +118,7 @@ class CutSet:
         return inv
 
     def coefficients(self) -> tuple:
-        """``(a, b)`` of the rows ``z >= a + b x`` in floats (``_envelope.cut_coefficients``, vectorised)."""
+        """``(a, b)`` of the rows ``z >= a + b x`` in floats (``_envelope.exact_cut``'s formulas)."""
         tang = self.kind == TANGENT
         p, q = self.p, np.where(tang, 0.0, self.q)
         b_sec = q * q + p * q + p * p

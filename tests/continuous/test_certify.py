@@ -11,7 +11,8 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from finite_empc.continuous import optimal_periodic_orbit, oscillator_model, solve_ocp
-from finite_empc.continuous._envelope import cut_is_valid, envelope_cuts, exact_cut
+from finite_empc.continuous._cuts import CutSet
+from finite_empc.continuous._envelope import cut_is_valid, exact_cut
 from finite_empc.continuous.certificate import Leaf, Split, check_certificate, plan_value, reach_hull
 from finite_empc.continuous.examples import growth_model
 from finite_empc.arithmetic import Arithmetic
@@ -44,7 +45,9 @@ def test_every_generated_cut_is_below_the_cube(lo, width, where):
     if hi <= lo:
         return
     L, H = Fraction(lo), Fraction(hi)
-    for cut in envelope_cuts(lo, hi, tangents=4):
+    cs = CutSet.for_node(np.array([lo]), np.array([hi]))  # the node's own cuts and a round's tangent at x
+    cs.add_tangents(np.array([lo + (hi - lo) * where]), np.array([True]))
+    for cut in cs.used(np.arange(len(cs)), np.array([0]))[0]:
         assert cut_is_valid(cut, L, H)
         a, b = exact_cut(cut)
         x = L + (H - L) * Fraction(where)  # exactly: the cut is below x^3 at a point of the interval

@@ -1,4 +1,8 @@
-"""The node cut rows as arrays (continuous/_cuts.py) against the scalar envelope functions, cut for cut."""
+"""The node cut rows as arrays (continuous/_cuts.py) against a scalar reference, cut for cut.
+
+The reference is the scalar code the search used before the arrays (one interval, one cut at a time)."""
+
+import math
 
 import numpy as np
 import pytest
@@ -6,7 +10,56 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from finite_empc.continuous._cuts import CutSet
-from finite_empc.continuous._envelope import cut_coefficients, envelope_cuts, tangent
+
+
+# ------------------------------------------------------------------ the scalar reference
+
+def _left(lo: float) -> float:
+    """Where the secants of ``[lo, hi]`` start: ``lo``, or the float just below it where ``-lo/2`` is not a
+    float (a subnormal ``lo`` with an odd last bit), so that ``-p/2`` is exact and the cuts stay provable."""
+    return lo if lo >= 0 or -2 * (-lo / 2) == lo else math.nextafter(lo, -math.inf)
+
+
+def convex_from(lo: float, hi: float):
+    """The start of the convex part of the envelope on ``[lo, hi]`` (``t0 = -lo/2``), or None if it is one secant."""
+    if lo >= 0:
+        return lo
+    t0 = -_left(lo) / 2
+    return None if t0 >= hi else t0
+
+
+def envelope_cuts(lo: float, hi: float, tangents: int = 3) -> list:
+    """The secant (if any) and ``tangents`` tangents spread over the convex part of ``[lo, hi]``.
+
+    None on a single point (``lo >= hi``): the bounds ``lo^3 <= z <= hi^3`` fix ``z`` there.
+    """
+    if hi <= lo:
+        return []
+    t0, p = convex_from(lo, hi), _left(lo)
+    if t0 is None:
+        return [("secant", p, hi)]
+    cuts = [] if lo >= 0 else [("secant", p, t0)]
+    if lo >= 0 or tangents > 0:
+        cuts += [("tangent", float(t)) for t in np.unique(np.linspace(t0, hi, max(tangents, 1)))]
+    return cuts
+
+
+def tangent(t: float, lo: float, hi: float):
+    """The tangent cut at ``t`` if it is valid on ``[lo, hi]`` and ``t`` lies in the convex part, else None."""
+    t0 = convex_from(lo, hi)
+    if hi <= lo or t0 is None or not (t0 <= t <= hi):
+        return None
+    return ("tangent", float(t))
+
+
+def cut_coefficients(cut) -> tuple:
+    """``(a, b)`` of the cut ``z >= a + b x`` in floats (for the LP)."""
+    if cut[0] == "tangent":
+        t = cut[1]
+        return -2.0 * t ** 3, 3.0 * t * t
+    p, q = cut[1], cut[2]
+    b = q * q + p * q + p * p
+    return p ** 3 - b * p, b
 
 
 def scalar_node(lo, hi, inherited):
