@@ -199,3 +199,57 @@ def test_given_orbit_is_used_and_work_is_reported():
             orbit_costs(s, bad)
     with pytest.raises(TypeError, match="system"):
         orbit_costs("not a system", 3)
+
+
+def _least_walks_inside(g, c, dead, L):
+    """``W[m][v, s]``: least reduced cost (global ``r``, Fractions) of a walk of ``m`` transitions from ``v`` to ``s``
+    among the states ``>= c`` that are alive in ``G_c``, for ``m = 0..L`` (plain dynamic programming over lengths)."""
+    edges = [(int(t), int(h), g.red[e]) for e, (t, h) in enumerate(zip(g.tails, g.heads))
+             if t >= c and h >= c and not dead[t] and not dead[h]]
+    n = g.N
+    W = [{(v, v): Fraction(0) for v in range(c, n) if not dead[v]}]
+    for _ in range(L):
+        nxt = {}
+        for (v, s), val in W[-1].items():
+            for t, h, r in edges:
+                if h == v:                                   # prepend the transition t -> v
+                    key = (t, s)
+                    if key not in nxt or val + r < nxt[key]:
+                        nxt[key] = val + r
+        W.append(nxt)
+    return W
+
+
+@settings(max_examples=40, deadline=None)
+@given(finite_systems(min_states=4, max_states=8, max_out_degree=3, exact=True, min_cost=-3, max_cost=3,
+                      max_denominator=2, strongly_connected=True))
+def test_cut_landmark_bounds_never_exceed_a_walk(system):
+    """The bounds that prune the search: per cut ``c``, its residue landmark bound plus its cut part
+    (``m mu_c + delta_c(v) - delta_c(s)``) is at most the reduced cost of every walk of length ``m`` from ``v`` to
+    ``s`` inside ``G_c`` (exact, no tolerance), and a start's bound is at most every closed walk through it there."""
+    from finite_empc.orbits._walk_bounds import _Cuts, _cut_landmarks, _landmark_lb, _Local, _residues
+
+    orbit = optimal_orbit(system)
+    g = _Local(system, orbit)
+    q = _residues(len(orbit.positions))
+    cyc = np.searchsorted(g.states, system.tails[np.asarray(orbit.positions, dtype=np.intp)])
+    cuts = _Cuts(g, int(cyc.min()))
+    db, df, _ = _cut_landmarks(g, cuts, q)
+    L = q * g.N + q
+    for i, c in enumerate(cuts.starts):
+        mu = cuts.mu[i]
+        if mu == INF:
+            continue
+        dead, delta = cuts.dead[i], cuts.delta[i]
+        W = _least_walks_inside(g, c, dead, L)
+        pairs = sorted({pair for Wm in W[1:] for pair in Wm})
+        if not pairs:
+            continue
+        v = np.array([p[0] for p in pairs], dtype=np.intp)
+        s = np.array([p[1] for p in pairs], dtype=np.intp)
+        lb = _landmark_lb(db, df, s, v, q, object, which=np.full(len(pairs), i))
+        for m in range(1, L + 1):
+            for k, pair in enumerate(pairs):
+                if pair in W[m]:
+                    bound = lb[k, m % q] + m * mu + delta[pair[0]] - delta[pair[1]]
+                    assert bound <= W[m][pair], (c, pair, m)

@@ -27,7 +27,9 @@ if some length ``p > k`` can still be reached within ``U_p``: ``R_k +
 LB(v -> s, p - k) <= U_p + slack``, with ``LB`` the residue-landmark and cut
 bounds of :mod:`finite_empc.orbits._walk_bounds` (a walk of length ``p``
 through ``s`` costs at least the shortest reduced round trip through ``s``
-whose length has the residue of ``p`` modulo the orbit's period). The same
+whose length has the residue of ``p`` modulo the orbit's period; inside the
+cut ``G_c`` that holds ``s``, ``p (l*_c - l*)`` plus the round trip with the
+cut's own reduced costs). The same
 bound at ``v = s`` decides which lengths a start can still improve; a start
 with none is skipped, and its DP stops at the largest.
 
@@ -56,13 +58,14 @@ certificate violation), so every walk within the tie tolerance of the least is
 kept and the least float total is the reference DP's up to round-off.
 
 **Cost.** Bounds: at most ``MAX_CUTS`` calls of ``optimal_orbit`` on
-subsystems, two label-correcting searches of ``O(q M)`` per pass on the lifted
-graph, ``P`` dense steps for the seed walks. Search: the out-transitions of the
+subsystems, two label-correcting searches per cut on the lifted graph (``O(q
+M)`` per pass, the nodes near the least label first), ``P`` dense steps for
+the seed walks. Search: the out-transitions of the
 surviving frontiers over all steps, plus ``O(q^2)`` per cached (start, state)
 pair; at worst (nothing pruned) ``O(P n M)`` like the reference DP. Memory: the
 considered part's CSR arrays (shared with the system when nothing is pruned),
-the reduced costs, a reverse CSR, ``2 q n`` landmark distances, per block
-``MAX_BLOCK n (q + 3)`` cells, candidate chunks of ``CHUNK`` transitions: a few
+the reduced costs, a reverse CSR, ``2 q n`` landmark distances per cut, per
+block ``MAX_BLOCK n (2 q + 3)`` cells, candidate chunks of ``CHUNK`` transitions: a few
 copies of the CSR arrays. Measured: ``benchmarks/bench_orbit.py --costs``.
 """
 
@@ -79,16 +82,14 @@ from ..system import FiniteSystem
 from ._walk_bounds import (
     BIG,
     CHUNK,
-    MAX_LANDMARKS,
     _chunks,
+    _cut_landmarks,
     _Cuts,
     _finite,
     _full,
     _landmark_lb,
-    _landmark_tables,
     _lb_ok,
     _le,
-    _lifted_distances,
     _Local,
     _max,
     _representatives,
@@ -152,8 +153,11 @@ class _Search:
                     dmax = max(dmax, float(np.abs(fin).max()))
             lam = float(np.abs(g.lam).max()) if g.N else 0.0
             negs = max([g.neg] + [float(x) for x in cuts.neg])
+            dmu = max([float(np.abs(d).max()) if len(d) else 0.0 for d in cuts.delta])
+            # round-off of the per-cut costs r_c along lifted shortest paths (at most q N transitions)
             self.margin = (64 * _EPS * (P * (g.scale + abs(float(g.lstar))) + 4 * lam + 4 * dmax)
-                           + (P + g.N + 2) * negs * 2)
+                           + 8 * _EPS * q * g.N * (g.scale + abs(float(g.lstar)) + 2 * lam + 2 * dmu)
+                           + (P + q * g.N + 2) * negs * 2)
         self.atol, self.rtol = (0.0, 0.0) if g.exact else (a.atol, a.rtol)
         p = np.arange(1, P + 1)
         self._p_by_residue = p[np.argsort(p % q, kind="stable")]
@@ -162,11 +166,14 @@ class _Search:
         self._residue_of_group = res[self._residue_starts]
         # start-level residue bounds of the closed walks through each state
         S = np.arange(g.N)
+        cut_of = cuts.index_of(S)
         lb_self = np.empty((g.N, q), dtype=g.dtype) if not g.exact else _full((g.N, q), 0, object)
         for lo in range(0, g.N, 1 << 14):
             hi = min(g.N, lo + (1 << 14))
-            lb_self[lo:hi] = _landmark_lb(db, df, S[lo:hi], S[lo:hi], q, g.dtype)
-        self.work["bound_pairs"] += g.N
+            lb_self[lo:hi] = _landmark_lb(db, df, S[lo:hi], S[lo:hi], q, g.dtype, which=cut_of[lo:hi])
+        # cut 0 is the whole considered part (mu = 0, delta = 0): its landmark is the optimal orbit's
+        self.lb_self0 = _landmark_lb(db[:1], df[:1], S, S, q, g.dtype)
+        self.work["bound_pairs"] += 2 * g.N
         self.lb_self = lb_self
 
     # ------------------------------------------------------------------
@@ -198,6 +205,7 @@ class _Search:
         ci = self.cuts.index_of(S)
         p = np.arange(P + 1)
         lb = self.lb_self[S][:, p % q]
+        lb0 = self.lb_self0[S][:, p % q]
         mu = [self.cuts.mu[i] for i in ci.tolist()]
         out = np.empty((len(S), P + 1), dtype=g.dtype) if not g.exact else _full((len(S), P + 1), 0, object)
         for i, m in enumerate(mu):
@@ -205,7 +213,7 @@ class _Search:
                 out[i] = INF                           # no cycle through S[i] among the states >= its cut
                 continue
             cut = p * m if not g.exact else np.array([k * m for k in range(P + 1)], dtype=object)
-            out[i] = _max(lb[i], cut)
+            out[i] = _max(lb0[i], cut + lb[i])         # residue part (in G_c, costs r_c) plus cut part
         out[:, 0] = INF
         return out
 
@@ -246,6 +254,7 @@ class _Search:
         # per (start, state) caches
         cells = b * N
         LBc = np.zeros((q, cells), dtype=dtype) if not exact else _full((q, cells), 0, object)
+        LB0 = np.zeros((q, cells), dtype=dtype) if not exact else _full((q, cells), 0, object)
         have = np.zeros(cells, dtype=bool)
         buf = _full(cells, INF, dtype)
         scratch = np.empty(cells, dtype=np.int64)
@@ -286,22 +295,23 @@ class _Search:
             R = F - k * g.lstar + lamS[sid] - g.lam[v]
             RD = R + (cuts.delta2[cid, v] - delta_s[sid])
             a1, a2 = A1[:, sid], A2[:, sid]                      # (q, K): residue-major, fast reductions
-            ok2 = _le(RD[None, :], a2)
             # cheap test first (the landmark bound is >= 0): some residue must allow both
-            pre = ~dead & (_le(R[None, :], a1) & ok2).any(axis=0)
+            pre = ~dead & (_le(R[None, :], a1) & _le(RD[None, :], a2)).any(axis=0)
             if not pre.all():
-                sid, v, F, R = sid[pre], v[pre], F[pre], R[pre]
-                a1, ok2 = a1[:, pre], ok2[:, pre]
+                sid, v, F, R, RD = sid[pre], v[pre], F[pre], R[pre], RD[pre]
+                a1, a2 = a1[:, pre], a2[:, pre]
             flat = sid.astype(np.int64) * N + v
             need = np.flatnonzero(~have[flat])
             if len(need):
                 self.work["bound_pairs"] += len(need)
                 for lo2 in range(0, len(need), 1 << 15):
                     nn = need[lo2:lo2 + (1 << 15)]
-                    LBc[:, flat[nn]] = _landmark_lb(self.db, self.df, S[sid[nn]], v[nn], q, dtype).T
+                    LBc[:, flat[nn]] = _landmark_lb(self.db, self.df, S[sid[nn]], v[nn], q, dtype,
+                                                    which=ci[sid[nn]]).T
+                    LB0[:, flat[nn]] = _landmark_lb(self.db[:1], self.df[:1], S[sid[nn]], v[nn], q, dtype).T
                 have[flat[need]] = True
-            lbv = LBc[:, flat]
-            keep = (_lb_ok(lbv) & _le(R[None, :] + lbv, a1) & ok2).any(axis=0)
+            lbv, lb0 = LBc[:, flat], LB0[:, flat]
+            keep = (_lb_ok(lbv) & _le(RD[None, :] + lbv, a2) & _lb_ok(lb0) & _le(R[None, :] + lb0, a1)).any(axis=0)
             sid, v, F = sid[keep], v[keep], F[keep]
         return stored
 
@@ -509,15 +519,10 @@ def least_closed_walks(system: FiniteSystem, max_period: int, *, orbit=None, pro
     cyc = np.searchsorted(g.states, system.tails[np.asarray(orbit.positions, dtype=np.intp)])
     q = _residues(len(orbit.positions))
     cuts = _Cuts(g, int(cyc.min()))
-    landmarks = [int(cyc.min())]
-    for cy in cuts.cycles[1:]:
-        if cy and len(landmarks) < MAX_LANDMARKS:
-            landmarks.append(int(min(cy)))
-    db, wb = _lifted_distances(g, landmarks, q, backward=True)
-    df, wf = _lifted_distances(g, landmarks, q, backward=False)
-    db, df = _landmark_tables(db, g.exact), _landmark_tables(df, g.exact)
+    db, df, lw = _cut_landmarks(g, cuts, q)
+    landmarks = [cuts.landmark[0]]
     stats["t_bounds"] = time.perf_counter() - t
-    stats.update(cuts=len(cuts.starts), landmarks=len(landmarks), residues=q, landmark_work=wb + wf)
+    stats.update(cuts=len(cuts.starts), landmarks=len(cuts.starts), residues=q, landmark_work=lw)
     t = time.perf_counter()
     search = _Search(g, P, cuts, db, df, q)
     stats["hub_work"] = _hub_bounds(search, landmarks[:1])

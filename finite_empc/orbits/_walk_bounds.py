@@ -12,7 +12,14 @@ Definition 'Optimal periodic orbit'); see the module docstring of
   ``= c (mod q)`` from ``v`` to ``s`` by the triangle inequality
   (:func:`_landmark_lb`);
 * *Cuts*: the subsystem of the states ``>= c`` has its own ``l*_c >= l*``, so
-  a closed walk of length ``p`` there costs ``>= p (l*_c - l*)`` (:class:`_Cuts`).
+  a closed walk of length ``p`` there costs ``>= p (l*_c - l*)`` (:class:`_Cuts`);
+* *Cut landmarks*: per cut, the residue landmark bound on ``G_c x Z_q`` with
+  the cut's own reduced costs ``r_c >= 0`` (:func:`_cut_landmarks`), so that
+  the cut part and the residue part *add*: a closed walk of length ``p`` with
+  lowest state ``s >= c`` costs ``>= p (l*_c - l*) + LB_c(s -> s, p mod q)``.
+  Near the optimal orbit ``l*_c - l*`` is tiny and the whole system's
+  landmark (cut 0) is the stronger one; further out the cut's is. The search
+  uses both.
 
 All helpers work on float64 and on object arrays of int/Fraction alike.
 """
@@ -30,14 +37,15 @@ INF = math.inf
 
 #: Candidate transitions expanded per vectorised chunk (bounds the temporaries).
 CHUNK = 1 << 19
-#: At most this many landmarks (each costs two label-correcting searches on the lifted graph).
-MAX_LANDMARKS = 1
 #: Residues are taken modulo the period of the optimal orbit, or of its largest divisor <= this.
 MAX_RESIDUES = 12
 #: Consecutive cuts are at least this factor apart (in local state index).
 CUT_GROWTH = 1.5
 #: At most this many cuts (each costs one ``optimal_orbit`` on a subsystem).
 MAX_CUTS = 24
+#: Label-correcting searches relax, per round, the active nodes within this many median transition costs of
+#: the least active label (the others wait; 0: all at once).
+WIDTH = 0.5
 #: Float mode: infinite landmark distances are stored as this (so that ``BIG - BIG = 0`` carries no information).
 BIG = 1e300
 
@@ -212,8 +220,9 @@ class _Local:
         return local_edges if self.gpos is None else self.gpos[local_edges]
 
 
-def _lifted_distances(g, sources, q: int, backward: bool):
-    """Residue distances on ``G x Z_q`` with the reduced costs: shape ``(L, q, N)``.
+def _lifted_distances(g, sources, q: int, backward: bool, cost=None):
+    """Residue distances on ``G x Z_q`` with the reduced costs (or ``cost``, per transition, ``inf`` for a
+    transition left out): shape ``(L, q, N)``.
 
     ``backward=False``: ``d[l, j, v]`` = least reduced cost of a walk from
     ``sources[l]`` to ``v`` whose length is ``= j (mod q)``; ``backward=True``:
@@ -229,12 +238,26 @@ def _lifted_distances(g, sources, q: int, backward: bool):
     d[start] = 0
     scratch = np.empty(size, dtype=np.int64)
     active = start
-    ptr, nbr, cost = (g.rptr, g.tails[g.redge], g.red[g.redge]) if backward else (g.ptr, g.heads, g.red)
+    cost = g.red if cost is None else cost
+    ptr, nbr, cost = (g.rptr, g.tails[g.redge], cost[g.redge]) if backward else (g.ptr, g.heads, cost)
     if not g.exact:
         cost = np.maximum(cost, 0.0)                 # float round-off: r >= -neg (see the margin)
     shift = -1 if backward else 1
     work = 0
+    fin = _finite(cost)
+    if not fin.all():                                 # leave out the transitions of infinite cost
+        rows = np.repeat(np.arange(N), np.diff(ptr))
+        ptr = np.zeros(N + 1, dtype=np.intp)
+        np.cumsum(np.bincount(rows[fin], minlength=N), out=ptr[1:])
+        nbr, cost = nbr[fin], cost[fin]
+    # only the order of the rounds depends on the width (a float also in exact mode)
+    width = WIDTH * float(np.median(np.asarray(cost, dtype=float))) if len(cost) else 0.0
+    deferred = active[:0]
     while len(active):
+        if width > 0:                                 # settle the nodes near the least label first
+            thr = d[active].min() + width
+            now = _le(d[active], thr)
+            active, deferred = active[now], np.concatenate((deferred, active[~now]))
         lj, v = np.divmod(active, N)
         l, j = np.divmod(lj, q)
         e, lens = _segments(ptr, v)
@@ -253,12 +276,10 @@ def _lifted_distances(g, sources, q: int, backward: bool):
             better = _le(d[key[r]], old) & ~_le(old, d[key[r]])
             keys_all.append(key[r][better])
             lo = hi
-        if not keys_all:
-            break
-        nxt = np.concatenate(keys_all)
+        nxt = np.concatenate(keys_all + [deferred]) if keys_all else deferred
         if len(nxt):
             nxt = nxt[_representatives(nxt, scratch)]
-        active = nxt
+        active, deferred = nxt, nxt[:0]
     return d.reshape(L, q, N), work
 
 
@@ -270,8 +291,8 @@ def _landmark_tables(d: np.ndarray, exact: bool) -> np.ndarray:
     return t
 
 
-def _landmark_lb(db, df, s: np.ndarray, v: np.ndarray, q: int, dtype) -> np.ndarray:
-    """Per pair ``(s[i], v[i])`` and residue ``c``: a lower bound on the reduced cost of a walk
+def _landmark_lb(db, df, s: np.ndarray, v: np.ndarray, q: int, dtype, which=None) -> np.ndarray:
+    """Per pair ``(s[i], v[i])`` and residue ``c``: a lower bound on the cost of a walk
     from ``v`` to ``s`` of length ``= c (mod q)``; shape ``(K, q)``, ``>= 0`` (float: ``>= BIG / 2``
     means no such walk; exact: ``inf``).
 
@@ -279,27 +300,65 @@ def _landmark_lb(db, df, s: np.ndarray, v: np.ndarray, q: int, dtype) -> np.ndar
     from :func:`_landmark_tables`, ``db[l, x, j]`` = distance from ``(x, j)`` to
     ``(l, 0)``, ``df[l, x, j]`` = from ``(l, 0)`` to ``(x, j)``):
     ``db[l, v, j] - db[l, s, j + c]`` and ``df[l, s, j + c] - df[l, v, j]``.
+    ``which``: per pair, the one landmark (table) to use, instead of all of them
+    (each cut's own costs and landmark, :func:`_cut_landmarks`).
     """
     K = len(v)
+    rows = range(db.shape[0]) if which is None else [None]
+
+    def get(t, li, x):
+        return t[li, x] if li is not None else t[which, x]
+
     if dtype != object:
         out = np.zeros((K, q))
         if not K:
             return out
         shift = (np.arange(q)[:, None] + np.arange(q)[None, :]) % q     # shift[j, c] = j + c
-        for li in range(db.shape[0]):
-            bv, bs, fv, fs = db[li, v], db[li, s], df[li, v], df[li, s]   # (K, q) each
+        for li in rows:
+            bv, bs, fv, fs = get(db, li, v), get(db, li, s), get(df, li, v), get(df, li, s)   # (K, q) each
             for j in range(q):
                 np.maximum(out, bv[:, j:j + 1] - bs[:, shift[j]], out=out)
                 np.maximum(out, fs[:, shift[j]] - fv[:, j:j + 1], out=out)
         return out
     out = _full((K, q), 0, object)
-    for li in range(db.shape[0]):
+    for li in rows:
+        bv, bs, fv, fs = get(db, li, v), get(db, li, s), get(df, li, v), get(df, li, s)
         for c in range(q):
             for j in range(q):
                 jc = (j + c) % q
-                t = _max(_diff(db[li, v, j], db[li, s, jc]), _diff(df[li, s, jc], df[li, v, j]))
+                t = _max(_diff(bv[:, j], bs[:, jc]), _diff(fs[:, jc], fv[:, j]))
                 out[:, c] = _max(out[:, c], t)
     return out
+
+
+def _cut_landmarks(g, cuts, q: int):
+    """Per cut ``c``: residue distance tables to and from one landmark (the lowest state of ``G_c``'s optimal
+    orbit) on ``G_c x Z_q`` with the cut's own reduced costs ``r_c = r - mu_c - delta_c(x) + delta_c(y) >= 0``
+    (transitions leaving ``G_c`` or touching a state that is dead there are left out).
+
+    Returns ``(db, df, work)`` with ``db, df`` of shape ``(cuts, N, q)`` (:func:`_landmark_tables`). With them,
+    a walk of length ``m`` from ``v`` to ``s`` inside ``G_c`` has reduced cost ``>= m mu_c + delta_c(v) -
+    delta_c(s) + _landmark_lb(...)`` (the residue part and the cut part added, not maximised).
+    """
+    C, N = len(cuts.starts), g.N
+    fill = INF if g.exact else BIG
+    db = _full((C, N, q), fill, g.dtype if g.exact else float)
+    df = _full((C, N, q), fill, g.dtype if g.exact else float)
+    work = 0
+    t, h = g.tails, g.heads
+    for i, c in enumerate(cuts.starts):
+        if cuts.mu[i] == INF or cuts.dead[i].all():
+            continue
+        dl = cuts.delta[i]
+        ok = (t >= c) & (h >= c) & ~cuts.dead[i][t] & ~cuts.dead[i][h]
+        cost = _full(g.M, INF, g.dtype)
+        cost[ok] = g.red[ok] - cuts.mu[i] - dl[t[ok]] + dl[h[ok]]
+        landmark = cuts.landmark[i]
+        b, wb = _lifted_distances(g, [landmark], q, backward=True, cost=cost)
+        f, wf = _lifted_distances(g, [landmark], q, backward=False, cost=cost)
+        db[i], df[i] = _landmark_tables(b, g.exact)[0], _landmark_tables(f, g.exact)[0]
+        work += wb + wf
+    return db, df, work
 
 
 class _Cuts:
@@ -349,6 +408,7 @@ class _Cuts:
             self.cycles.append(cyc)
             prev = c
             c = cyc_min + 1
+        self.landmark = [first_cycle_min] + [min(cy) if cy else 0 for cy in self.cycles[1:]]
         self.starts_arr = np.array(self.starts, dtype=np.intp)
         self.delta2 = np.stack(self.delta) if g.N else np.zeros((len(self.starts), 0))
         self.dead2 = np.stack(self.dead)
