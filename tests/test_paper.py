@@ -132,12 +132,15 @@ def test_certified_loops_report(tmp_path, monkeypatch):
     assert [N for N in range(30) if certified._claimed(N)] == list(certified.LONG_HORIZONS["undiscounted"])
     monkeypatch.setattr(certified, "CERTIFY_HORIZONS", range(2, 3))
     monkeypatch.setattr(certified, "LONG_HORIZONS", {"undiscounted": (3, 4)})  # as the claim's N = 15, 21, 27
+    monkeypatch.setattr(certified, "MOVING_HORIZONS", {"linear": (2, 3)})  # (linear, 2) is a task already
     monkeypatch.setattr(certified, "_claimed", lambda N: N >= 3)
     monkeypatch.setattr(certified, "CERTIFY_STEPS", 31)
     monkeypatch.setattr(certified, "SS_HORIZON", 3)  # the paper's x0^2 loop is the certified MPC's at N = 3
     run = Run(tmp_path, "quick", None)
     study = certified.certified_oscillator(run)
-    assert set(study.results) == {("undiscounted", 2), ("linear", 2), ("undiscounted", 3), ("undiscounted", 4)}
+    assert set(study.results) == {("undiscounted", 2), ("linear", 2), ("undiscounted", 3), ("undiscounted", 4),
+                                  ("linear", 3)}
+    assert certified._spans((15, 16, 17, 20, 22, 23)) == "15..17, 20, 22, 23"
     for (name, N), (jtr, jav, gap, undetermined, ok, *_, leaves) in study.results.items():
         assert ok and gap <= 1e-9 and (undetermined == () or N == 4)
         # N = 2, 3: the certified MPC stays at x0^1; undiscounted N = 4 leaves at once (near-ties only later)

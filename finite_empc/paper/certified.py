@@ -16,9 +16,9 @@ Beyond ``N = 14`` the study certifies undiscounted MPC at
 'Harmonic oscillator'): from ``x0^1`` undiscounted MPC "waits at ``x0^1``
 for all ``N >= 15`` with ``[N]_{p*} = 3``", Fig. 'ss' showing ``N = 27``.
 There one certified solve and its margin suffice when the optimum waits: the
-state stays ``x0^1``, the loop is periodic from step 1. Loops that move at
-horizons beyond about 20 are out of the branch and bound's reach in the
-run's time (docs/continuous.md).
+state stays ``x0^1``, the loop is periodic from step 1. Loops that move are
+certified beyond ``N = 14`` at :data:`MOVING_HORIZONS` (the time per loop
+grows about 1.4x per horizon; p*-step MPC needs only a few solves per loop).
 
 Fig. 'ss' from ``x0^2`` (:data:`SS_CHECKS`) is the paper's loop checked
 against the certified MPC (:func:`finite_empc.continuous.verify_closed_loop`):
@@ -42,14 +42,18 @@ from .data import PAPER_P_STAR, PAPER_SS_HORIZON, PAPER_T0, paper_by_horizon, pa
 if TYPE_CHECKING:
     from .run import Run
 
-__all__ = ["CERTIFY_HORIZONS", "LONG_HORIZONS", "CERTIFY_STEPS", "SS_CHECKS", "TIE_DISTANCE", "TIE_TOLERANCE",
-           "CertifiedStudy", "certified_oscillator", "certified_section", "paper_loop_inputs"]
+__all__ = ["CERTIFY_HORIZONS", "LONG_HORIZONS", "MOVING_HORIZONS", "CERTIFY_STEPS", "SS_CHECKS", "TIE_DISTANCE",
+           "TIE_TOLERANCE", "CertifiedStudy", "certified_oscillator", "certified_section", "paper_loop_inputs"]
 
 #: Horizons of the certified loops (p*-step MPC from p* = 6 on).
 CERTIFY_HORIZONS = range(2, 15)
 #: Further horizons per scheme: the paper's claim (i), undiscounted MPC waits at x0^1 for N >= 15 with [N]_{p*} = 3
 #: (Fig. 'ss' is N = 27).
 LONG_HORIZONS = {"undiscounted": (15, 21, 27)}
+#: Further horizons of loops that move, per scheme (searches get TIME_LIMIT). Measured (session 12, two loops at
+#: a time, each with its tie margins): LDE N = 15, 16, 17 in 43, 57, 86 s; p*-step N = 15..21 in 6-37 s (N = 22
+#: and 24: a search ends at its time limit, gaps 9e-4 and 0.03); undiscounted N = 16, 17 in 47 and 154 s.
+MOVING_HORIZONS = {"linear": (15, 16, 17), "pstep": tuple(range(15, 22)), "undiscounted": (16, 17)}
 #: Closed-loop steps (J^tr needs T <= 30; the loop stops early once periodic).
 CERTIFY_STEPS = 36
 #: Tie margins: plans whose first input is this far (max norm) from the optimum's ...
@@ -84,7 +88,7 @@ def _task(task):
     disc, apply = _WORK["schemes"][name]
     t = time.perf_counter()
     model = oscillator_model()
-    limit = TIME_LIMIT if N in CERTIFY_HORIZONS else LONG_TIME_LIMIT
+    limit = LONG_TIME_LIMIT if N in LONG_HORIZONS.get(name, ()) else TIME_LIMIT
     cl = closed_loop(model, "x0^1", N, disc, CERTIFY_STEPS, apply=apply, solver="global",
                      check_ties=True, tie_distance=TIE_DISTANCE, tie_tolerance=TIE_TOLERANCE, stop_periodic=1e-10,
                      time_limit=limit, l_star=_WORK["l_star"], shift=True, follow_ties=FOLLOW_TIES)
@@ -136,9 +140,10 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
     schemes = {name: (disc, PAPER_P_STAR if apply == "p*" else apply) for name, disc, apply in PAPER_SCHEMES}
     tasks = [(name, N) for name in schemes for N in CERTIFY_HORIZONS if N >= schemes[name][1]]
     tasks += [(name, N) for name, Ns in LONG_HORIZONS.items() for N in Ns]
+    tasks += [(name, N) for name, Ns in MOVING_HORIZONS.items() for N in Ns if (name, N) not in tasks]
     tasks.sort(key=lambda t: -t[1])
     jobs = run.workers(len(tasks))
-    longer = ", ".join(f"{name} N = {', '.join(map(str, Ns))}" for name, Ns in LONG_HORIZONS.items())
+    longer = ", ".join(f"{name} N = {_spans(Ns)}" for name, Ns in (*LONG_HORIZONS.items(), *MOVING_HORIZONS.items()))
     run.say(f"certified closed loops: {len(tasks)} loops (N = {CERTIFY_HORIZONS.start}..{CERTIFY_HORIZONS.stop - 1}"
             f"{'; ' + longer if longer else ''}; every step and its tie margin certified) on {jobs} process(es)")
     _WORK.update(schemes=schemes, l_star=orbit.l_star)
@@ -175,6 +180,17 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
                   rows)
     return CertifiedStudy(l_star=orbit.l_star, l_star_bound=orbit.bound, elapsed=time.perf_counter() - t0,
                           ss_checks=checks, results=out, paper_tp=tp, paper_aap=aap)
+
+
+def _spans(Ns) -> str:
+    """``(15, 16, 17, 20)`` as ``"15..17, 20"``."""
+    Ns, out = sorted(Ns), []
+    for N in Ns:
+        if out and out[-1][1] == N - 1:
+            out[-1][1] = N
+        else:
+            out.append([N, N])
+    return ", ".join(f"{a}..{b}" if b > a + 1 else f"{a}, {b}" if b > a else f"{a}" for a, b in out)
 
 
 def _claimed(N: int) -> bool:
@@ -264,8 +280,11 @@ def certified_section(f: CertifiedStudy) -> tuple:
         f"plan's first input, then MPC again, forking again), and a verdict is given on the tree's J^tr values only "
         f"when every undetermined step of the tree was followed (one near-tie plan per step: further tied inputs, if "
         f"any, are not searched for); J^tr agrees with the paper when within 5e-4 "
-        f"relative, its printed precision). The loops at N > {CERTIFY_HORIZONS.stop - 1} are the paper's claim (i) "
-        f"(the searches get {LONG_TIME_LIMIT:.0f} s instead of {TIME_LIMIT:.0f} s). {CERTIFY_STEPS} steps from x0^1 "
+        f"relative, its printed precision). Beyond N = {CERTIFY_HORIZONS.stop - 1}: the paper's claim (i), "
+        + ", ".join(f"{name} N = {_spans(Ns)}" for name, Ns in LONG_HORIZONS.items())
+        + f" (the searches get {LONG_TIME_LIMIT:.0f} s instead of {TIME_LIMIT:.0f} s), and loops that move, "
+        + ", ".join(f"{name} N = {_spans(Ns)}" for name, Ns in MOVING_HORIZONS.items())
+        + f". {CERTIFY_STEPS} steps from x0^1 "
         "(or until "
         f"periodic to 1e-10, then the cycle), J^tr against the certified l* = {f.l_star:.10f} (bound "
         f"{f.l_star_bound:.10f}). Time {f.elapsed:.0f} s.\n\n"
