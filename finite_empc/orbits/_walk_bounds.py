@@ -228,8 +228,10 @@ def _lifted_distances(g, sources, q: int, backward: bool, cost=None):
     ``sources[l]`` to ``v`` whose length is ``= j (mod q)``; ``backward=True``:
     of a walk from ``v`` to ``sources[l]`` of length ``= -j (mod q)`` (i.e. from
     ``(v, j)`` to ``(source, 0)``). Label-correcting rounds over the
-    transitions of the nodes improved in the previous round (vectorised,
-    chunked). ``inf`` where no such walk exists.
+    transitions of the nodes improved before (vectorised, chunked), each
+    round only those within :data:`WIDTH` median transition costs of the
+    least active label (fewer relaxations than all at once: 3x fewer on the
+    oscillator grids). ``inf`` where no such walk exists.
     """
     N, L = g.N, len(sources)
     size = L * q * N
