@@ -51,9 +51,11 @@ CERTIFY_HORIZONS = range(2, 15)
 #: (Fig. 'ss' is N = 27).
 LONG_HORIZONS = {"undiscounted": (15, 21, 27)}
 #: Further horizons of loops that move, per scheme (searches get TIME_LIMIT). Measured (session 12, two loops at
-#: a time, each with its tie margins): LDE N = 15, 16, 17 in 43, 57, 86 s; p*-step N = 15..21 in 6-37 s (N = 22
-#: and 24: a search ends at its time limit, gaps 9e-4 and 0.03); undiscounted N = 16, 17 in 47 and 154 s.
-MOVING_HORIZONS = {"linear": (15, 16, 17), "pstep": tuple(range(15, 22)), "undiscounted": (16, 17)}
+#: a time, each with its tie margins): LDE N = 15..18 in 43, 57, 86, 125 s; p*-step N = 15..21 in 6-37 s (N = 22
+#: and 24: a search ends at its time limit, gaps 9e-4 and 0.03); undiscounted N = 16..19 in 47, 154, 140, 211 s
+#: (N = 20: not done after 9 min). Chosen to keep --certify under 30 min; undiscounted N = 19 is one where the
+#: refined local loop differs from the paper.
+MOVING_HORIZONS = {"linear": (15, 16), "pstep": tuple(range(15, 22)), "undiscounted": (16, 17, 19)}
 #: Closed-loop steps (J^tr needs T <= 30; the loop stops early once periodic).
 CERTIFY_STEPS = 36
 #: Tie margins: plans whose first input is this far (max norm) from the optimum's ...
