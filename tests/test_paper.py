@@ -140,7 +140,9 @@ def test_certified_loops_report(tmp_path, monkeypatch):
     study = certified.certified_oscillator(run)
     assert set(study.results) == {("undiscounted", 2), ("linear", 2), ("undiscounted", 3), ("undiscounted", 4),
                                   ("linear", 3)}
-    assert certified._spans((15, 16, 17, 20, 22, 23)) == "15..17, 20, 22, 23"
+    from finite_empc.paper._text import spans
+
+    assert spans((15, 16, 17, 20, 22, 23)) == "15..17, 20, 22, 23" and spans(range(1, 15)) == "1..14"
     for (name, N), (jtr, jav, gap, undetermined, ok, *_, leaves) in study.results.items():
         assert ok and gap <= 1e-9 and (undetermined == () or N == 4)
         # N = 2, 3: the certified MPC stays at x0^1; undiscounted N = 4 leaves at once (near-ties only later)

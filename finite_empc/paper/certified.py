@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..mpc import PAPER_SCHEMES
-from ._text import number
+from ._text import number, spans
 from .data import PAPER_P_STAR, PAPER_SS_HORIZON, PAPER_T0, paper_by_horizon, paper_series
 
 if TYPE_CHECKING:
@@ -145,7 +145,7 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
     tasks += [(name, N) for name, Ns in MOVING_HORIZONS.items() for N in Ns if (name, N) not in tasks]
     tasks.sort(key=lambda t: -t[1])
     jobs = run.workers(len(tasks))
-    longer = ", ".join(f"{name} N = {_spans(Ns)}" for name, Ns in (*LONG_HORIZONS.items(), *MOVING_HORIZONS.items()))
+    longer = ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in (*LONG_HORIZONS.items(), *MOVING_HORIZONS.items()))
     run.say(f"certified closed loops: {len(tasks)} loops (N = {CERTIFY_HORIZONS.start}..{CERTIFY_HORIZONS.stop - 1}"
             f"{'; ' + longer if longer else ''}; every step and its tie margin certified) on {jobs} process(es)")
     _WORK.update(schemes=schemes, l_star=orbit.l_star)
@@ -182,17 +182,6 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
                   rows)
     return CertifiedStudy(l_star=orbit.l_star, l_star_bound=orbit.bound, elapsed=time.perf_counter() - t0,
                           ss_checks=checks, results=out, paper_tp=tp, paper_aap=aap)
-
-
-def _spans(Ns) -> str:
-    """``(15, 16, 17, 20)`` as ``"15..17, 20"``."""
-    Ns, out = sorted(Ns), []
-    for N in Ns:
-        if out and out[-1][1] == N - 1:
-            out[-1][1] = N
-        else:
-            out.append([N, N])
-    return ", ".join(f"{a}..{b}" if b > a + 1 else f"{a}, {b}" if b > a else f"{a}" for a, b in out)
 
 
 def _claimed(N: int) -> bool:
@@ -283,9 +272,9 @@ def certified_section(f: CertifiedStudy) -> tuple:
         f"when every undetermined step of the tree was followed (one near-tie plan per step: further tied inputs, if "
         f"any, are not searched for); J^tr agrees with the paper when within 5e-4 "
         f"relative, its printed precision). Beyond N = {CERTIFY_HORIZONS.stop - 1}: the paper's claim (i), "
-        + ", ".join(f"{name} N = {_spans(Ns)}" for name, Ns in LONG_HORIZONS.items())
+        + ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in LONG_HORIZONS.items())
         + f" (the searches get {LONG_TIME_LIMIT:.0f} s instead of {TIME_LIMIT:.0f} s), and loops that move, "
-        + ", ".join(f"{name} N = {_spans(Ns)}" for name, Ns in MOVING_HORIZONS.items())
+        + ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in MOVING_HORIZONS.items())
         + f". {CERTIFY_STEPS} steps from x0^1 "
         "(or until "
         f"periodic to 1e-10, then the cycle), J^tr against the certified l* = {f.l_star:.10f} (bound "

@@ -25,6 +25,7 @@ from ..dp import solve
 from ..models import harmonic_oscillator, oscillator_initial_states
 from ..mpc import PAPER_SCHEMES, closed_loop, horizon_sweep
 from ..orbits import optimal_orbit, orbit_costs
+from ._text import spans
 from .data import (
     PAPER_HORIZONS,
     PAPER_LSTAR,
@@ -202,26 +203,13 @@ def continuous_period_costs(run: Run, grid, grid_costs, periods) -> tuple:
     tasks = [("local", len(grid_costs.periods))] + [("certified", p) for p in sorted(periods, reverse=True)]
     jobs = run.workers(len(tasks))
     run.say(f"Fig. optimal_period_length: continuous l^p, local for p = 1..{len(grid_costs.periods)}"
-            + (f", certified for p = {_spans(periods)}" if periods else "") + f" on {jobs} process(es)")
+            + (f", certified for p = {spans(periods)}" if periods else "") + f" on {jobs} process(es)")
     _PERIOD_WORK.update(grid=grid, grid_costs=grid_costs)
     try:
         found = run.map(_period_task, tasks, jobs, "continuous l^p", "tasks")
     finally:
         _PERIOD_WORK.clear()
     return found[0], {p: found[tasks.index(("certified", p))] for p in periods}
-
-
-def _spans(periods) -> str:
-    """``1..14, 16..19`` for the periods 1, 2, ..., 14, 16, 17, 18, 19."""
-    out, ps = [], sorted(periods)
-    start = prev = ps[0]
-    for p in ps[1:] + [None]:
-        if p is not None and p == prev + 1:
-            prev = p
-            continue
-        out.append(f"{start}..{prev}" if prev > start else f"{start}")
-        start = prev = p
-    return ", ".join(out)
 
 
 #: What the period workers read (set before they fork, cleared after).
