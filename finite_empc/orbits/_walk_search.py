@@ -72,14 +72,15 @@ class _Search:
         # start-level residue bounds of the closed walks through each state
         S = np.arange(g.N)
         cut_of = cuts.index_of(S)
-        lb_self = np.empty((g.N, q), dtype=g.dtype) if not g.exact else _full((g.N, q), 0, object)
+        # per state: its cut's bound and (cut 0 is the whole considered part, mu = 0, delta = 0) the bound with
+        # the optimal orbit's landmark
+        self.lb_self, self.lb_self0 = (np.empty((g.N, q), dtype=g.dtype) if not g.exact
+                                       else _full((g.N, q), 0, object) for _ in range(2))
         for lo in range(0, g.N, 1 << 14):
             hi = min(g.N, lo + (1 << 14))
-            lb_self[lo:hi] = _landmark_lb(db, df, S[lo:hi], S[lo:hi], q, g.dtype, which=cut_of[lo:hi])
-        # cut 0 is the whole considered part (mu = 0, delta = 0): its landmark is the optimal orbit's
-        self.lb_self0 = _landmark_lb(db[:1], df[:1], S, S, q, g.dtype)
+            self.lb_self[lo:hi] = _landmark_lb(db, df, S[lo:hi], S[lo:hi], q, g.dtype, which=cut_of[lo:hi])
+            self.lb_self0[lo:hi] = _landmark_lb(db[:1], df[:1], S[lo:hi], S[lo:hi], q, g.dtype)
         self.work["bound_pairs"] += 2 * g.N
-        self.lb_self = lb_self
 
     # ------------------------------------------------------------------
     def uplus(self, U=None):
