@@ -30,6 +30,7 @@ import math
 
 import numpy as np
 
+from .._csr import rotated
 from ..system import FiniteSystem
 from .orbit import optimal_orbit
 
@@ -174,7 +175,7 @@ class _Local:
         lam[:] = [arith.number(pot[system.states[i]], "potential") for i in self.states.tolist()]
         self.lam = lam
         # reduced costs r = l - l* + lambda(x) - lambda(f) >= 0 (float: >= -tiny)
-        red = self.costs - self.lstar + lam[self.tails] - lam[self.heads]
+        red = rotated(self.costs, self.tails, self.heads, self.lstar, lam)
         self.red = red
         self.neg = 0 if self.exact else (float(max(0.0, -red.min())) if self.M else 0.0)
         # reverse CSR: transitions sorted by head, then CSR position
@@ -351,10 +352,10 @@ def _cut_landmarks(g, cuts, q: int):
     for i, c in enumerate(cuts.starts):
         if cuts.mu[i] == INF or cuts.dead[i].all():
             continue
-        dl = cuts.delta[i]
         ok = (t >= c) & (h >= c) & ~cuts.dead[i][t] & ~cuts.dead[i][h]
         cost = _full(g.M, INF, g.dtype)
-        cost[ok] = g.red[ok] - cuts.mu[i] - dl[t[ok]] + dl[h[ok]]
+        # the cut's own rotated costs: l*_c = l* + mu_c and lambda_c = lambda - delta_c on its live states
+        cost[ok] = rotated(g.costs[ok], t[ok], h[ok], g.lstar + cuts.mu[i], g.lam - cuts.delta[i])
         landmark = cuts.landmark[i]
         b, wb = _lifted_distances(g, [landmark], q, backward=True, cost=cost)
         f, wf = _lifted_distances(g, [landmark], q, backward=False, cost=cost)
@@ -451,7 +452,7 @@ class _Cuts:
         neg = 0.0
         if not g.exact and len(tt):
             ok = cons[tt] & cons[hh]
-            rc = cost[ok] - lc + lamc[tt[ok]] - lamc[hh[ok]]
+            rc = rotated(cost[ok], tt[ok], hh[ok], lc, lamc)
             neg = float(max(0.0, -rc.min())) if len(rc) else 0.0
         cyc = [c + int(sub.tails[q]) for q in orb.positions]
         cyc_min = min(cyc)
