@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -42,8 +42,9 @@ from .data import PAPER_P_STAR, PAPER_SS_HORIZON, PAPER_T0, paper_by_horizon, pa
 if TYPE_CHECKING:
     from .run import Run
 
-__all__ = ["CERTIFY_HORIZONS", "LONG_HORIZONS", "MOVING_HORIZONS", "CERTIFY_STEPS", "SS_CHECKS", "TIE_DISTANCE",
-           "TIE_TOLERANCE", "CertifiedStudy", "certified_oscillator", "certified_section", "paper_loop_inputs"]
+__all__ = ["CERTIFY_HORIZONS", "CertifiedLoop", "LONG_HORIZONS", "PAPER_PRECISION", "MOVING_HORIZONS", "CERTIFY_STEPS", "SS_CHECKS", "TIE_DISTANCE",
+           "TIE_TOLERANCE", "CertifiedStudy", "certified_oscillator", "certified_section", "loop_verdict",
+           "paper_loop_inputs"]
 
 #: Horizons of the certified loops (p*-step MPC from p* = 6 on).
 CERTIFY_HORIZONS = range(2, 15)
@@ -56,6 +57,8 @@ LONG_HORIZONS = {"undiscounted": (15, 21, 27)}
 #: (N = 20: not done after 9 min). Chosen to keep --certify under 30 min; undiscounted N = 19 is one where the
 #: refined local loop differs from the paper.
 MOVING_HORIZONS = {"linear": (15, 16), "pstep": tuple(range(15, 22)), "undiscounted": (16, 17, 19)}
+#: The paper's J^tr agrees with a certified one within this, relative (it prints 4 significant digits).
+PAPER_PRECISION = 5e-4
 #: Closed-loop steps (J^tr needs T <= 30; the loop stops early once periodic).
 CERTIFY_STEPS = 36
 #: Tie margins: plans whose first input is this far (max norm) from the optimum's ...
@@ -83,6 +86,23 @@ SS_HORIZON = PAPER_SS_HORIZON
 _WORK: dict = {}
 
 
+class CertifiedLoop(NamedTuple):
+    """One certified closed loop of the study (:func:`certified_oscillator`); ``worst_gap`` and ``certified`` are
+    over the loop and all its tie branches."""
+
+    transient: float  # J^tr of the MPC's own loop
+    excess: float  # J_av - l*
+    worst_gap: float | None
+    undetermined: tuple  # steps whose tie margin is below TIE_TOLERANCE
+    certified: bool  # every step of every branch certified
+    solves: int
+    periodic_from: int | None
+    seconds: float
+    tree: tuple  # (least J^tr, largest J^tr, tie branches followed, tie tree complete, the tree's distinct J^tr)
+    least_margin: float | None  # the least proven tie margin over the loop's steps
+    leaves_at: int | None  # the step whose input leaves x0^1; None: stays there
+
+
 def _task(task):
     name, N = task
     from ..continuous import closed_loop, oscillator_model
@@ -99,12 +119,50 @@ def _task(task):
     tree = (cl, *cl.branches)  # a verdict on the tree needs every step of every branch certified
     gaps = [b.worst_gap for b in tree if b.worst_gap is not None]
     values = tuple(sorted({round(b.transient_performance(PAPER_T0, PAPER_P_STAR), 12) for b in tree}))
+    margins = [r.margin for r in cl.records if r.margin is not None]
     away = np.flatnonzero(np.abs(cl.states - model.initial_states["x0^1"]).max(axis=1) > 1e-9)
     leaves_at = int(away[0]) - 1 if len(away) else None  # the step whose input leaves x0^1; None: stays there
-    return (cl.transient_performance(PAPER_T0, PAPER_P_STAR), jav, max(gaps) if gaps else None,
-            tuple(cl.undetermined), all(r.certified for b in tree for r in b.records), len(cl.records),
-            cl.periodic_from, time.perf_counter() - t, (lo, hi, len(cl.branches), cl.tie_tree_complete, values),
-            leaves_at)
+    return CertifiedLoop(cl.transient_performance(PAPER_T0, PAPER_P_STAR), jav, max(gaps) if gaps else None,
+                         tuple(cl.undetermined), all(r.certified for b in tree for r in b.records), len(cl.records),
+                         cl.periodic_from, time.perf_counter() - t,
+                         (lo, hi, len(cl.branches), cl.tie_tree_complete, values),
+                         min(margins) if margins else None, leaves_at)
+
+
+def loop_verdict(r: CertifiedLoop, paper: float | None) -> tuple:
+    """``(kind, words)``: what a certified loop says about the paper's ``J^tr``.
+
+    ``kind`` is ``"confirms"`` or ``"differs"`` (every step certified and
+    determined, or every near-tie of the tie tree followed: then the tree's
+    ``J^tr`` values count), ``"undetermined"``, ``"uncertified"`` or
+    ``"no paper value"``. The paper's ``J^tr`` agrees within
+    :data:`PAPER_PRECISION` relative (it prints 4 significant digits).
+    """
+    lo, hi, nb, complete, values = r.tree
+    if not r.certified:
+        return "uncertified", "not every step certified (of the loop or of a tie branch)"
+    if paper is None:
+        return "no paper value", ("undetermined at step " + str(r.undetermined[0]) if r.undetermined else
+                                  "determined (no paper value)")
+    tol = PAPER_PRECISION * max(1.0, abs(paper))
+    if r.undetermined and complete:
+        match = any(abs(x - paper) <= tol for x in values)
+        steps = f"{', '.join(map(str, r.undetermined[:4]))}{', ...' if len(r.undetermined) > 4 else ''}"
+        return ("confirms" if match else "differs"), (
+            f"near-ties at steps {steps}; complete tie tree ({nb} branch{'es' if nb != 1 else ''}, "
+            f"{len(values)} distinct J^tr in [{lo:.4f}, {hi:.4f}]): "
+            + ("one of them is the paper's: confirms the paper" if match else
+               "none is the paper's: the paper's loop is none of the MPC's optimal loops found"))
+    if r.undetermined:
+        words = f"undetermined at step {r.undetermined[0]}"
+        if nb:
+            inside = lo - tol <= paper <= hi + tol
+            words += (f"; J^tr in [{lo:.4f}, {hi:.4f}] over the loop and {nb} tie branch{'es' if nb > 1 else ''}"
+                      + (", the paper's inside" if inside else ", the paper's outside (a partial range)"))
+        return "undetermined", words
+    if abs(r.transient - paper) <= tol:
+        return "confirms", "confirms the paper"
+    return "differs", f"differs from the paper by {r.transient - paper:+.2e}: the paper's loop is not the optimal MPC"
 
 
 @dataclass(frozen=True)
@@ -115,9 +173,7 @@ class CertifiedStudy:
     l_star_bound: float
     elapsed: float
     ss_checks: dict  # initial state name -> LoopCheck of the paper's Fig. 'ss' loop
-    results: dict  # (scheme, N) -> (J^tr, J_av - l*, worst gap, undetermined, certified, solves, periodic_from, s,
-    #                  (least J^tr, largest J^tr, tie branches followed, tie tree complete, the tree's J^tr values),
-    #                  the step that leaves x0^1 or None); worst gap and certified over the loop and all its branches
+    results: dict  # (scheme, N) -> CertifiedLoop
     paper_tp: dict
     paper_aap: dict
 
@@ -173,12 +229,14 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
     tp, aap = paper_by_horizon("tp"), paper_by_horizon("aap")
     rows = []
     for (name, N), v in sorted(out.items()):
-        rows.append((name, N, v[0], tp[name].get(N), v[1], aap[name].get(N), v[2], " ".join(map(str, v[3])),
-                     v[4], v[5], v[6], v[7], v[8][0], v[8][1], v[8][2], v[8][3], " ".join(map(repr, v[8][4])), v[9]))
+        rows.append((name, N, v.transient, tp[name].get(N), v.excess, aap[name].get(N), v.worst_gap,
+                     " ".join(map(str, v.undetermined)), v.certified, v.solves, v.periodic_from, v.seconds, *v.tree[:4],
+                     " ".join(map(repr, v.tree[4])), v.least_margin, v.leaves_at))
     run.write_csv("tp_aap_certified.csv", ["scheme", "N", "Jtr_certified", "Jtr_paper", "Jav_minus_lstar_certified",
                                            "Jav_paper", "worst_gap", "undetermined_steps", "all_certified", "solves",
                                            "periodic_from", "seconds", "Jtr_branches_min", "Jtr_branches_max",
-                                           "tie_branches", "tie_tree_complete", "Jtr_tree_values", "leaves_x0_at"],
+                                           "tie_branches", "tie_tree_complete", "Jtr_tree_values", "least_margin",
+                                           "leaves_x0_at"],
                   rows)
     return CertifiedStudy(l_star=orbit.l_star, l_star_bound=orbit.bound, elapsed=time.perf_counter() - t0,
                           ss_checks=checks, results=out, paper_tp=tp, paper_aap=aap)
@@ -194,45 +252,25 @@ def certified_section(f: CertifiedStudy) -> tuple:
 
     lines, diffs = [], []
     for (name, N), v in sorted(f.results.items()):
-        jtr, jav, gap, undetermined, certified, solves, periodic, secs, (lo, hi, nb, complete, values), leaves = v
         ptr, pav = f.paper_tp[name].get(N), f.paper_aap[name].get(N)
-        tol = 5e-4 * max(1.0, abs(ptr)) if ptr is not None else 0.0
-        if not certified:
-            verdict = "not every step certified (of the loop or of a tie branch)"
-        elif undetermined and complete and ptr is not None:
-            match = any(abs(x - ptr) <= tol for x in values)
-            steps = f"{', '.join(map(str, undetermined[:4]))}{', ...' if len(undetermined) > 4 else ''}"
-            verdict = (f"near-ties at steps {steps}; complete tie tree ({nb} branch{'es' if nb != 1 else ''}, "
-                       f"{len(values)} distinct J^tr in [{lo:.4f}, {hi:.4f}]): "
-                       + ("one of them is the paper's: confirms the paper" if match else
-                          "none is the paper's: the paper's loop is none of the MPC's optimal loops found"))
-            if not match:
-                diffs.append(f"Fig. 'tp', {name} N = {N} (certified, every near-tie followed): J^tr in "
-                             f"[{lo:.6f}, {hi:.6f}] over the tie tree, the paper {ptr:.6f}.")
-        elif undetermined:
-            verdict = f"undetermined at step {undetermined[0]}"
-            if nb:
-                inside = ptr is not None and lo - tol <= ptr <= hi + tol
-                verdict += (f"; J^tr in [{lo:.4f}, {hi:.4f}] over the loop and {nb} tie branch{'es' if nb > 1 else ''}"
-                            + ("" if ptr is None else ", the paper's inside" if inside else
-                               ", the paper's outside (a partial range)"))
-        elif ptr is None:
-            verdict = "determined (no paper value)"
-        elif abs(jtr - ptr) <= tol:  # the paper prints 4 significant digits
-            verdict = "confirms the paper"
-        else:
-            verdict = f"differs from the paper by {jtr - ptr:+.2e}: the paper's loop is not the optimal MPC"
-            diffs.append(f"Fig. 'tp', {name} N = {N} (certified, determined at every step): J^tr = {jtr:.6f}, "
+        kind, verdict = loop_verdict(v, ptr)
+        if kind == "differs":
+            lo, hi = v.tree[:2]
+            diffs.append(f"Fig. 'tp', {name} N = {N} (certified, every near-tie followed): J^tr in [{lo:.6f}, {hi:.6f}] "
+                         f"over the tie tree, the paper {ptr:.6f}." if v.undetermined else
+                         f"Fig. 'tp', {name} N = {N} (certified, determined at every step): J^tr = {v.transient:.6f}, "
                          f"the paper {ptr:.6f}.")
-        if leaves is None:
+        if v.leaves_at is None:
             verdict += "; stays at x0^1"
-        lines.append(f"| {name} | {N} | {jtr:.6f} | {number(ptr)} | {jav:.3e} | {number(pav)} | {gap:.1e} | {verdict} | "
-                     f"{solves} | {'-' if periodic is None else periodic} | {secs:.0f} |")
+        lines.append(f"| {name} | {N} | {v.transient:.6f} | {number(ptr)} | {v.excess:.3e} | {number(pav)} | "
+                     f"{v.worst_gap:.1e} | {verdict} | {v.solves} | {'-' if v.periodic_from is None else v.periodic_from}"
+                     f" | {v.seconds:.0f} |")
     claim = {N: v for (name, N), v in f.results.items() if name == "undiscounted" and _claimed(N)}
     if claim:
         # held: every step certified and determined, never leaves; failed: certified and determined up to leaving
-        held = sorted(N for N, v in claim.items() if v[4] and not v[3] and v[9] is None)
-        failed = sorted(N for N, v in claim.items() if v[4] and v[9] is not None and all(t > v[9] for t in v[3]))
+        held = sorted(N for N, v in claim.items() if v.certified and not v.undetermined and v.leaves_at is None)
+        failed = sorted(N for N, v in claim.items()
+                        if v.certified and v.leaves_at is not None and all(t > v.leaves_at for t in v.undetermined))
         open_ = sorted(set(claim) - set(held) - set(failed))
         diffs.append("Fig. 'ss' from x0^1 and the paper's claim (i) (undiscounted MPC waits at x0^1 for N >= 15 with "
                      f"[N]_{PAPER_P_STAR} = 3), certified: "
@@ -270,7 +308,7 @@ def certified_section(f: CertifiedStudy) -> tuple:
         f"more, else the step is undetermined: then up to {FOLLOW_TIES} tie branches are followed (the near-tie "
         f"plan's first input, then MPC again, forking again), and a verdict is given on the tree's J^tr values only "
         f"when every undetermined step of the tree was followed (one near-tie plan per step: further tied inputs, if "
-        f"any, are not searched for); J^tr agrees with the paper when within 5e-4 "
+        f"any, are not searched for); J^tr agrees with the paper when within {PAPER_PRECISION:g} "
         f"relative, its printed precision). Beyond N = {CERTIFY_HORIZONS.stop - 1}: the paper's claim (i), "
         + ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in LONG_HORIZONS.items())
         + f" (the searches get {LONG_TIME_LIMIT:.0f} s instead of {TIME_LIMIT:.0f} s), and loops that move, "

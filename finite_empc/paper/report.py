@@ -42,6 +42,9 @@ def write_report(run: Run, findings) -> Path:
         for d, s in _texts(finding):
             diffs += d
             sections.append(s)
+    d, s = _disputed(findings)
+    diffs += d
+    sections += [s] if s else []
     head = [
         "# finite_empc: reproduction of Schwenkel et al., linearly discounted economic MPC\n",
         f"Settings: `{run.quality}`. Total time {time.perf_counter() - run.t0:.1f} s, peak memory {_peak_rss_gb():.2f} GB.",
@@ -69,6 +72,16 @@ def _texts(finding) -> list:
             GridConvergence: _convergence, CertifiedStudy: certified_section,
             DiscountStudy: discount_section}[type(finding)]
     return [text(finding)]
+
+
+def _disputed(findings) -> tuple:
+    """The verdict table of the disputed closed loops, where the grid study and the certified loops both ran."""
+    from .certified import CertifiedStudy
+    from .verdicts import disputed_section
+
+    grid = next((f for f in findings if isinstance(f, OscillatorStudy)), None)
+    certified = next((f for f in findings if isinstance(f, CertifiedStudy)), None)
+    return disputed_section(grid, certified) if grid is not None and certified is not None else ([], "")
 
 
 def _peak_rss_gb() -> float:
