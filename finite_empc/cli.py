@@ -2,7 +2,7 @@
 
 Subcommands:
 
-* ``paper --out DIR [--quick | --fine] [--certify]``: reproduce the paper's figures
+* ``paper --out DIR [--quick | --fine] [--certify | --certify-long]``: reproduce the paper's figures
   (data as CSV, PNGs with the ``plot`` extra, and ``REPORT.md``).
 * ``demo``: the motivating example, exactly, on the terminal.
 * ``orbit FILE``: the optimal periodic orbit, storage function and margin.
@@ -360,7 +360,8 @@ def _paper(args) -> int:
     from .paper import reproduce
 
     quality = "quick" if args.quick else "fine" if args.fine else "default"
-    reproduce(args.out, quality=quality, log=sys.stderr, certify=args.certify)
+    reproduce(args.out, quality=quality, log=sys.stderr, certify=args.certify or args.certify_long,
+              certify_long=args.certify_long)
     return 0
 
 
@@ -385,8 +386,11 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--quick", action="store_true", help="coarse grids, under a minute (smoke tests, CI)")
     q.add_argument("--fine", action="store_true", help="finer grids, closer to the paper, longer")
     p.add_argument("--certify", action="store_true",
-                   help="also certified continuous closed loops of Figs. 'aap' and 'tp' for N <= 14 and certified "
-                        "l^p for p <= 12 (global optima proven in exact arithmetic; tens of minutes)")
+                   help="also certified continuous closed loops of Figs. 'aap', 'tp' and 'ss' and certified l^p for "
+                        "p = 1..14, 16..19 (global optima proven in exact arithmetic; about 30 minutes)")
+    p.add_argument("--certify-long", action="store_true",
+                   help="--certify and the disputed loops that take longer (undiscounted N = 20: about 13 minutes "
+                        "more)")
     p.set_defaults(run=_paper)
 
     p = sub.add_parser("demo", help="the motivating example, exactly")

@@ -136,10 +136,12 @@ def test_certified_loops_report(tmp_path, monkeypatch):
     monkeypatch.setattr(certified, "_claimed", lambda N: N >= 3)
     monkeypatch.setattr(certified, "CERTIFY_STEPS", 31)
     monkeypatch.setattr(certified, "SS_HORIZON", 3)  # the paper's x0^2 loop is the certified MPC's at N = 3
+    monkeypatch.setattr(certified, "LONG_RUN_HORIZONS", {"pstep": (6,)})  # as undiscounted N = 20, --certify-long
     run = Run(tmp_path, "quick", None)
+    run.settings = {**run.settings, "certify_long": True}
     study = certified.certified_oscillator(run)
     assert set(study.results) == {("undiscounted", 2), ("linear", 2), ("undiscounted", 3), ("undiscounted", 4),
-                                  ("linear", 3)}
+                                  ("linear", 3), ("pstep", 6)}
     from finite_empc.paper._text import spans
 
     assert spans((15, 16, 17, 20, 22, 23)) == "15..17, 20, 22, 23" and spans(range(1, 15)) == "1..14"
@@ -150,6 +152,7 @@ def test_certified_loops_report(tmp_path, monkeypatch):
         assert all(t > 0 for t in undetermined)
     text = write_report(run, [study]).read_text()
     assert "Certified continuous closed loops" in text and "confirms the paper" in text
+    assert "with `--certify-long` also pstep N = 6 (900 s per search)" in text
     assert "the paper's claim (i)" in text and "none at N = 3: the optimum waits" in text
     assert "it fails at N = 4: the certified MPC leaves x0^1" in text and "; stays at x0^1 |" in text
     rows = list(csv.DictReader(open(tmp_path / "tp_aap_certified.csv")))
@@ -228,3 +231,13 @@ def test_certified_report_says_why_a_fig_ss_check_is_undetermined():
     assert "undetermined at step 5 (its optimum not certified, gap 1.0e-01; every plan 0.001 from the paper's input " \
            "still costs more than a known one); the certified MPC applies the paper's input at steps 0..4" in diffs[-1]
     assert "5 of 6 steps certified" in text
+
+
+def test_certify_long_needs_certify(tmp_path):
+    from finite_empc.cli import _parser
+    from finite_empc.paper import reproduce
+
+    with pytest.raises(ValueError, match="certify_long=True needs certify=True"):
+        reproduce(tmp_path, certify_long=True)
+    args = _parser().parse_args(["paper", "--out", str(tmp_path), "--certify-long"])
+    assert args.certify_long and not args.certify  # the CLI turns --certify-long into both

@@ -19,6 +19,7 @@ There one certified solve and its margin suffice when the optimum waits: the
 state stays ``x0^1``, the loop is periodic from step 1. Loops that move are
 certified beyond ``N = 14`` at :data:`MOVING_HORIZONS` (the time per loop
 grows about 1.4x per horizon; p*-step MPC needs only a few solves per loop).
+``--certify-long`` adds disputed loops that take longer (:data:`LONG_RUN_HORIZONS`).
 
 Fig. 'ss' from ``x0^2`` (:data:`SS_CHECKS`) is the paper's loop checked
 against the certified MPC (:func:`finite_empc.continuous.verify_closed_loop`):
@@ -42,8 +43,8 @@ from .data import PAPER_P_STAR, PAPER_SS_HORIZON, PAPER_T0, paper_by_horizon, pa
 if TYPE_CHECKING:
     from .run import Run
 
-__all__ = ["CERTIFY_HORIZONS", "CertifiedLoop", "LONG_HORIZONS", "PAPER_PRECISION", "MOVING_HORIZONS", "CERTIFY_STEPS", "SS_CHECKS", "TIE_DISTANCE",
-           "TIE_TOLERANCE", "CertifiedStudy", "certified_oscillator", "certified_section", "loop_verdict",
+__all__ = ["CERTIFY_HORIZONS", "CertifiedLoop", "LONG_HORIZONS", "LONG_RUN_HORIZONS", "PAPER_PRECISION",
+           "MOVING_HORIZONS", "CERTIFY_STEPS", "SS_CHECKS", "TIE_DISTANCE", "TIE_TOLERANCE", "CertifiedStudy", "certified_oscillator", "certified_section", "loop_verdict",
            "paper_loop_inputs"]
 
 #: Horizons of the certified loops (p*-step MPC from p* = 6 on).
@@ -57,6 +58,10 @@ LONG_HORIZONS = {"undiscounted": (15, 21, 27)}
 #: (N = 20: not done after 9 min). Chosen to keep --certify under 30 min; undiscounted N = 19 is one where the
 #: refined local loop differs from the paper.
 MOVING_HORIZONS = {"linear": (15, 16), "pstep": tuple(range(15, 22)), "undiscounted": (16, 17, 19)}
+#: Disputed loops (the refined local J^tr off the paper's) too long for the 30 min of --certify, run with
+#: ``--certify-long`` (their searches get LONG_TIME_LIMIT). Measured (session 13, one core, beside other work):
+#: undiscounted N = 20 in 766 s (a complete tie tree of 7 branches; it confirms the local loop, not the paper).
+LONG_RUN_HORIZONS = {"undiscounted": (20,)}
 #: The paper's J^tr agrees with a certified one within this, relative (it prints 4 significant digits).
 PAPER_PRECISION = 5e-4
 #: Closed-loop steps (J^tr needs T <= 30; the loop stops early once periodic).
@@ -110,7 +115,7 @@ def _task(task):
     disc, apply = _WORK["schemes"][name]
     t = time.perf_counter()
     model = oscillator_model()
-    limit = LONG_TIME_LIMIT if N in LONG_HORIZONS.get(name, ()) else TIME_LIMIT
+    limit = LONG_TIME_LIMIT if N in (*LONG_HORIZONS.get(name, ()), *LONG_RUN_HORIZONS.get(name, ())) else TIME_LIMIT
     cl = closed_loop(model, "x0^1", N, disc, CERTIFY_STEPS, apply=apply, solver="global",
                      check_ties=True, tie_distance=TIE_DISTANCE, tie_tolerance=TIE_TOLERANCE, stop_periodic=1e-10,
                      time_limit=limit, l_star=_WORK["l_star"], shift=True, follow_ties=FOLLOW_TIES)
@@ -198,10 +203,14 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
     schemes = {name: (disc, PAPER_P_STAR if apply == "p*" else apply) for name, disc, apply in PAPER_SCHEMES}
     tasks = [(name, N) for name in schemes for N in CERTIFY_HORIZONS if N >= schemes[name][1]]
     tasks += [(name, N) for name, Ns in LONG_HORIZONS.items() for N in Ns]
-    tasks += [(name, N) for name, Ns in MOVING_HORIZONS.items() for N in Ns if (name, N) not in tasks]
+    extra = {**MOVING_HORIZONS}
+    if run.settings.get("certify_long"):
+        for name, Ns in LONG_RUN_HORIZONS.items():
+            extra[name] = tuple(sorted({*extra.get(name, ()), *Ns}))
+    tasks += [(name, N) for name, Ns in extra.items() for N in Ns if (name, N) not in tasks]
     tasks.sort(key=lambda t: -t[1])
     jobs = run.workers(len(tasks))
-    longer = ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in (*LONG_HORIZONS.items(), *MOVING_HORIZONS.items()))
+    longer = ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in (*LONG_HORIZONS.items(), *extra.items()))
     run.say(f"certified closed loops: {len(tasks)} loops (N = {CERTIFY_HORIZONS.start}..{CERTIFY_HORIZONS.stop - 1}"
             f"{'; ' + longer if longer else ''}; every step and its tie margin certified) on {jobs} process(es)")
     _WORK.update(schemes=schemes, l_star=orbit.l_star)
@@ -251,6 +260,8 @@ def certified_section(f: CertifiedStudy) -> tuple:
     """``(differences, markdown)``: the certified closed loops (``paper --certify``) against Figs. 'tp' and 'aap'."""
 
     lines, diffs = [], []
+    long_run = {name: [N for N in Ns if (name, N) in f.results] for name, Ns in LONG_RUN_HORIZONS.items()}
+    long_run = {name: Ns for name, Ns in long_run.items() if Ns}
     for (name, N), v in sorted(f.results.items()):
         ptr, pav = f.paper_tp[name].get(N), f.paper_aap[name].get(N)
         kind, verdict = loop_verdict(v, ptr)
@@ -313,6 +324,8 @@ def certified_section(f: CertifiedStudy) -> tuple:
         + ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in LONG_HORIZONS.items())
         + f" (the searches get {LONG_TIME_LIMIT:.0f} s instead of {TIME_LIMIT:.0f} s), and loops that move, "
         + ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in MOVING_HORIZONS.items())
+        + ("" if not long_run else "; with `--certify-long` also " + ", ".join(
+            f"{name} N = {spans(Ns)}" for name, Ns in long_run.items()) + f" ({LONG_TIME_LIMIT:.0f} s per search)")
         + f". {CERTIFY_STEPS} steps from x0^1 "
         "(or until "
         f"periodic to 1e-10, then the cycle), J^tr against the certified l* = {f.l_star:.10f} (bound "

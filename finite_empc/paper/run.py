@@ -166,7 +166,8 @@ def _csv_value(v):
     return v
 
 
-def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = False) -> Path:
+def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = False,
+              certify_long: bool = False) -> Path:
     """Reproduce the paper's figures into the folder ``out``.
 
     Writes one CSV per figure, a PNG per figure when matplotlib is installed
@@ -183,10 +184,16 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         Progress messages (stderr by default).
     certify : bool
         Also run the certified continuous closed loops of Figs. 'aap' and
-        'tp' (:mod:`finite_empc.paper.certified`; minutes; N = 2..14, and
-        undiscounted N = 15, 21, 27 for the paper's claim that MPC waits at
-        ``x0^1``, Fig. 'ss') and the certified ``l^p`` up to 14 (measured: all
-        certified, p = 14 in 142 s, near its 120 s search limit).
+        'tp' (:mod:`finite_empc.paper.certified`: N = 2..14 of the three
+        schemes, undiscounted N = 15, 21, 27 for the paper's claim that MPC
+        waits at ``x0^1``, loops that move beyond N = 14), the paper's Fig.
+        'ss' loop from ``x0^2`` checked against the certified MPC, the
+        certified ``l^p`` (:data:`CERTIFY_PERIODS`) and the certified discount
+        loops (measured: 28 min 38 s on 2 cores).
+    certify_long : bool
+        With ``certify``: also the disputed loops that take longer
+        (:data:`finite_empc.paper.certified.LONG_RUN_HORIZONS`; undiscounted
+        N = 20 took 766 s on one core).
 
     Returns
     -------
@@ -194,6 +201,8 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         The path of ``REPORT.md``.
     """
     check_choice(quality, "quality", tuple(QUALITY))
+    if certify_long and not certify:
+        raise ValueError("certify_long=True needs certify=True (the long loops are part of the certified study)")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     run = Run(out, quality, log)
@@ -204,7 +213,7 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
 
         # the storage's stored coefficients are proven again as in the default run: a fit from scratch adds about
         # 5 minutes (measured: 12 rounds, 306 s in a --certify run) and no new bound (benchmarks/bench_storage.py --fit)
-        run.settings = {**run.settings, "certified_periods": CERTIFY_PERIODS}
+        run.settings = {**run.settings, "certified_periods": CERTIFY_PERIODS, "certify_long": certify_long}
         steps += [certified_oscillator, certified_discounts]
     findings = [step(run) for step in steps]
     report = write_report(run, findings)

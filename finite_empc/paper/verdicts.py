@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from ._text import spans
-from .certified import PAPER_PRECISION, loop_verdict
+from .certified import LONG_RUN_HORIZONS, PAPER_PRECISION, loop_verdict
 
 if TYPE_CHECKING:
     from .certified import CertifiedStudy
@@ -25,11 +25,12 @@ __all__ = ["LOCAL_OFF", "disputed_section"]
 LOCAL_OFF = 1e-4
 
 
-def _verdict(loop, local: float | None, paper: float) -> tuple:
+def _verdict(loop, local: float | None, paper: float, long_run: bool = False) -> tuple:
     """``(who, words)``: ``who`` in ``"paper"``, ``"local"``, ``"both"``, ``"neither"``, ``"undetermined"``,
-    ``"uncertified"``, ``"none"``."""
+    ``"uncertified"``, ``"none"``; ``long_run``: a horizon that ``--certify-long`` certifies."""
     if loop is None:
-        return "none", "no certificate: beyond the horizons `--certify` runs"
+        return "none", ("no certificate in this run (`--certify-long` certifies it)" if long_run else
+                        "no certificate: beyond the horizons `--certify` runs")
     kind, words = loop_verdict(loop, paper)
     if kind not in ("confirms", "differs"):
         return kind, words
@@ -57,7 +58,7 @@ def disputed_section(oscillator: OscillatorStudy, certified: CertifiedStudy) -> 
             continue
         loop = certified.results.get((name, N))
         mine = local.get((name, N), (None,))[0]
-        who, words = _verdict(loop, mine, paper)
+        who, words = _verdict(loop, mine, paper, N in LONG_RUN_HORIZONS.get(name, ()))
         who_at.setdefault(who, {}).setdefault(name, []).append(N)
         if loop is None:
             cert = "-"
