@@ -33,8 +33,8 @@ from .oscillator import WAIT_HORIZON, wait_or_leave
 if TYPE_CHECKING:
     from .run import Run
 
-__all__ = ["WAIT_DISTANCE", "certify_wait_or_leave", "REFINE_SPREAD", "REFINE_HORIZONS", "REFINE_STEPS", "SS_NEAR", "SS_MAX_PERIOD", "RefinedStudy",
-           "refined_oscillator"]
+__all__ = ["WAIT_DISTANCE", "certify_wait_or_leave", "REFINE_SPREAD", "REFINE_HORIZONS", "REFINE_SHIFT", "REFINE_STEPS",
+           "SS_NEAR", "SS_MAX_PERIOD", "RefinedStudy", "refined_oscillator"]
 
 #: Seeds of the refined closed loops: the grid plans of horizons N-6..N+6 (one period p* either side) ...
 REFINE_SPREAD = PAPER_P_STAR
@@ -42,6 +42,11 @@ REFINE_SPREAD = PAPER_P_STAR
 REFINE_HORIZONS = range(PAPER_P_STAR, max(PAPER_HORIZONS) + 1, PAPER_P_STAR)
 #: Steps of each refined closed loop: J^tr needs T <= 30; J_av is estimated from the last p* steps.
 REFINE_STEPS = 42
+#: Every solve is also seeded by the previous plan shifted (what a warm-started NLP solver has). Measured (session
+#: 13, the 143 loops of the default grid): with it LDE N = 7 and undiscounted N = 13, 19 reach the certified loops
+#: (J^tr 2.418045 -> 2.257053, 1.974756 -> 1.865165, 2.657966 -> 1.865173), no loop moves away from a certified one,
+#: and every other J^tr stays within 1e-6.
+REFINE_SHIFT = True
 #: A refined loop from x0^2 whose final states are within this distance of the optimal orbit "reaches" it.
 SS_NEAR = 0.05
 #: The longest period looked for at the end of a refined loop of Fig. 'ss'.
@@ -62,7 +67,7 @@ def _refine_task(task):
     ref = w["ref"]
     cl = continuous_closed_loop(w["model"], w["x1"], N, disc, REFINE_STEPS, apply=apply, grid=w["s"], solution=sol,
                                 l_star=ref.l_star, spread=REFINE_SPREAD, horizons=REFINE_HORIZONS,
-                                spread_steps=spread_steps, shift=False)
+                                spread_steps=spread_steps, shift=REFINE_SHIFT)
     p = PAPER_P_STAR
     jav = cl.average_cost(p) - ref.l_star
     settle = abs(float(np.mean(cl.costs[-2 * p:-p])) - ref.l_star - jav)

@@ -17,6 +17,7 @@ from .motivating import MotivatingFigure
 from .oscillator import PERIOD_TIME_LIMIT, WAIT_HORIZON, GridConvergence, OscillatorStudy, PeriodFigure
 from .refined import (
     REFINE_HORIZONS,
+    REFINE_SHIFT,
     REFINE_SPREAD,
     REFINE_STEPS,
     SS_MAX_PERIOD,
@@ -373,7 +374,9 @@ def _refined(f: RefinedStudy):
         "`finite_empc.continuous.closed_loop`: at every MPC step the continuous horizon-N problem is "
         "solved locally (IPOPT with exact derivatives, multiple shooting) from the grid's optimal open loop of the nearest grid state and "
         f"from the grid's plans of horizons N-{REFINE_SPREAD}..N+{REFINE_SPREAD} and {H[0]}, {H[1]}, ..., {H[-1]} "
-        "(at the first solve for the 1-step schemes, at every solve for p*-step MPC); the lowest local optimum's "
+        "(at the first solve for the 1-step schemes, at every solve for p*-step MPC)"
+        + (" and from the previous plan shifted" if REFINE_SHIFT else "")
+        + "; the lowest local optimum's "
         f"first input(s) drive the continuous state. {REFINE_STEPS} steps per loop, J^tr over {_WINDOW} against "
         f"the refined l* = {f.l_star:.10f}; J_av estimated from the last {PAPER_P_STAR} steps (change from the "
         f"{PAPER_P_STAR} before: max {f.max_settle:.1e}). Time: {f.elapsed:.1f} s for {f.n_loops} loops. Full table: "
@@ -383,8 +386,9 @@ def _refined(f: RefinedStudy):
         f"- LDE-MPC, N >= 15: max |J^tr - paper| = {f.lde_deviation:.2e} (N = {f.lde_worst}); target 0.03.\n"
         f"- J^tr off the paper by more than 1e-4: LDE {off['linear']}, p*-step {off['pstep']}, undiscounted "
         f"{off['undiscounted']}. Where two closed loops differ, at least one of the two solvers took a "
-        "local optimum that is not global at some step; J^tr cannot tell which (the MPC cost is not the "
-        "closed-loop cost). Each refined step keeps the lowest of its seeds' local optima.\n"
+        "local optimum that is not global at some step; J^tr alone cannot tell which (the MPC cost is not the "
+        "closed-loop cost): the certified loops of `--certify` decide where they reach (the section 'Who was "
+        "right'). Each refined step keeps the lowest of its seeds' local optima.\n"
         f"- N = {WAIT_HORIZON}, undiscounted, at x0^1: the grid's best plan that waits refines to {waits:.6f}, "
         f"its best plan that leaves to {leaves:.6f} (margin {margin:+.2e}"
         + ("" if f.leaves else "; the leaving seed refines back to a plan that stays at x0^1")

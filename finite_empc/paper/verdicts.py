@@ -84,9 +84,9 @@ def disputed_section(oscillator: OscillatorStudy, certified: CertifiedStudy) -> 
         "## Who was right: the disputed closed loops\n\n"
         f"Every closed loop from x0^1 whose refined local J^tr is more than {LOCAL_OFF:g} from the paper's, or whose "
         "certified J^tr differs from it. Grid: the exact grid loop (against l*_grid); local: the refined loop "
-        "(grid-seeded IPOPT, local optima); certified: every step a certified global optimum, with the loop's worst "
-        "gap and least proven tie margin (a range over the tie tree where near-ties were followed). The last column "
-        "is what the certificate confirms: the paper's or the local J^tr when within the paper's printed precision "
+        "(IPOPT from the grid seeds and the shifted previous plan, local optima); certified: every step a certified "
+        "global optimum, with the loop's worst gap and least proven tie margin (a range over the tie tree where "
+        "near-ties were followed). The last column is what the certificate confirms: the paper's or the local J^tr when within the paper's printed precision "
         f"({PAPER_PRECISION:g} relative) of the certified one (of one of the tie tree's).\n\n"
         "| scheme | N | grid J^tr | local J^tr | certified J^tr | paper | the certificate confirms |\n"
         "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
