@@ -45,7 +45,7 @@ REFINE_STEPS = 42
 #: Every solve is also seeded by the previous plan shifted (what a warm-started NLP solver has). Measured (session
 #: 13, the 143 loops of the default grid): with it LDE N = 7 and undiscounted N = 13, 19 reach the certified loops
 #: (J^tr 2.418045 -> 2.257053, 1.974756 -> 1.865165, 2.657966 -> 1.865173), no loop moves away from a certified one,
-#: and every other J^tr stays within 1e-6.
+#: and every other J^tr stays within 1e-6. Cost: the 143 loops one after the other on one core 159 s instead of 118 s.
 REFINE_SHIFT = True
 #: A refined loop from x0^2 whose final states are within this distance of the optimal orbit "reaches" it.
 SS_NEAR = 0.05

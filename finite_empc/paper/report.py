@@ -323,7 +323,8 @@ def _oscillator(f: OscillatorStudy):
 def _refined(f: RefinedStudy):
     res, off = f.results, f.off
     diffs = [
-        f"Fig. 'tp' with refined continuous closed loops (grid-seeded IPOPT (local optima) at every step): LDE-MPC's J^tr is "
+        "Fig. 'tp' with refined continuous closed loops (IPOPT (local optima) at every step, seeded by the grid and "
+        f"the shifted previous plan): LDE-MPC's J^tr is "
         f"within {f.lde_deviation:.1e} of the paper for N >= 15 (worst N = {f.lde_worst}); the grid alone is off by "
         f"up to 0.1 there. Refined loops differ from the paper by more than 1e-4 at N = {off['linear']} (LDE), "
         f"{off['pstep']} (p*-step) and {off['undiscounted']} (undiscounted): different local optima of a "
