@@ -160,6 +160,17 @@ def test_certified_loops_report(tmp_path, monkeypatch):
                                                                         ("undiscounted", "4", "0")}
     check = study.ss_checks["x0^2"]
     assert check.verdict == "confirmed" and (check.periodic_from, check.period) == (6, 6)
+    # with the grid study's refined loops (quick: LDE N = 15, 18, 24, p*-step 13, undiscounted 9, 27) the disputes
+    from finite_empc.paper.oscillator import oscillator_study
+
+    text = write_report(run, [oscillator_study(run), study]).read_text()
+    who = text[text.index("## Who was right"):]
+    rows = {tuple(r.split(" | ")[:2]): r for r in who.splitlines() if r.startswith("| ")}
+    # refined, not certified: the local loop waits at x0^1, the paper's leaves
+    assert "| 5.630484 | - | 1.661858 | no certificate" in rows[("| undiscounted", "9")]
+    # certified, no refined loop: the certificate refutes the paper alone
+    assert "| - | 5.630484 (gap " in rows[("| linear", "2")]
+    assert rows[("| linear", "2")].endswith("| not the paper: its loop is not the MPC's (no local loop here) |")
     assert "Fig. 'ss' from x0^2, certified (undiscounted N = 3" in text and "confirms the paper (trapped)" in text
     steps = list(csv.DictReader(open(tmp_path / "ss_certified_x02.csv")))
     assert [r["verdict"] for r in steps] == ["agrees"] * 6 and float(steps[0]["u1_certified"]) == -0.1

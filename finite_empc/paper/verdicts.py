@@ -26,7 +26,8 @@ LOCAL_OFF = 1e-4
 
 
 def _verdict(loop, local: float | None, paper: float, long_run: bool = False) -> tuple:
-    """``(who, words)``: ``who`` in ``"paper"``, ``"local"``, ``"both"``, ``"neither"``, ``"undetermined"``,
+    """``(who, words)``: ``who`` in ``"paper"``, ``"local"``, ``"both"``, ``"not the paper"``, ``"neither"``,
+    ``"undetermined"``,
     ``"uncertified"``, ``"none"``; ``long_run``: a horizon that ``--certify-long`` certifies."""
     if loop is None:
         return "none", ("no certificate in this run (`--certify-long` certifies it)" if long_run else
@@ -36,6 +37,9 @@ def _verdict(loop, local: float | None, paper: float, long_run: bool = False) ->
         return kind, words
     values = loop.tree[4] if loop.undetermined else (loop.transient,)
     local_ok = local is not None and any(abs(local - v) <= PAPER_PRECISION * max(1.0, abs(v)) for v in values)
+    if local is None:  # no refined loop at this horizon
+        return ("paper", "the paper") if kind == "confirms" else (
+            "not the paper", "not the paper: its loop is not the MPC's (no local loop here)")
     if kind == "confirms":
         return ("both", "the paper and the local loop") if local_ok else (
             "paper", "the paper: the local loop took a non-global step")
@@ -75,7 +79,7 @@ def disputed_section(oscillator: OscillatorStudy, certified: CertifiedStudy) -> 
     if not rows:
         return [], ""
     names = {"paper": "the paper", "local": "the local loop", "both": "both the paper and the local loop",
-             "neither": "neither", "undetermined": "nothing yet (undetermined)",
+             "not the paper": "not the paper (no local loop)", "neither": "neither", "undetermined": "nothing yet (undetermined)",
              "uncertified": "nothing yet (a step not certified)", "none": "nothing (no certificate)"}
     summary = "; ".join(f"{names[w]} at {_by_scheme(who_at[w])}" for w in names if w in who_at)
     diff = (f"Disputed closed loops (local or certified J^tr off the paper's, {len(rows)} loops; the section 'Who was "
