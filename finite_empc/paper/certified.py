@@ -44,8 +44,8 @@ if TYPE_CHECKING:
     from .run import Run
 
 __all__ = ["CERTIFY_HORIZONS", "CertifiedLoop", "LONG_HORIZONS", "LONG_RUN_HORIZONS", "PAPER_PRECISION",
-           "MOVING_HORIZONS", "CERTIFY_STEPS", "SS_CHECKS", "TIE_DISTANCE", "TIE_TOLERANCE", "CertifiedStudy", "certified_oscillator", "certified_section", "loop_verdict",
-           "paper_loop_inputs"]
+           "MOVING_HORIZONS", "CERTIFY_STEPS", "SS_CHECKS", "TIE_DISTANCE", "TIE_TOLERANCE", "CertifiedStudy",
+           "certified_oscillator", "certified_section", "loop_verdict", "paper_loop_inputs"]
 
 #: Horizons of the certified loops (p*-step MPC from p* = 6 on).
 CERTIFY_HORIZONS = range(2, 15)
@@ -275,8 +275,8 @@ def certified_section(f: CertifiedStudy) -> tuple:
         if v.leaves_at is None:
             verdict += "; stays at x0^1"
         lines.append(f"| {name} | {N} | {v.transient:.6f} | {number(ptr)} | {v.excess:.3e} | {number(pav)} | "
-                     f"{v.worst_gap:.1e} | {verdict} | {v.solves} | {'-' if v.periodic_from is None else v.periodic_from}"
-                     f" | {v.seconds:.0f} |")
+                     f"{'-' if v.worst_gap is None else f'{v.worst_gap:.1e}'} | {verdict} | {v.solves} | "
+                     f"{'-' if v.periodic_from is None else v.periodic_from} | {v.seconds:.0f} |")
     claim = {N: v for (name, N), v in f.results.items() if name == "undiscounted" and _claimed(N)}
     if claim:
         # held: every step certified and determined, never leaves; failed: certified and determined up to leaving

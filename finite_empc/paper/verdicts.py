@@ -79,8 +79,9 @@ def disputed_section(oscillator: OscillatorStudy, certified: CertifiedStudy) -> 
     if not rows:
         return [], ""
     names = {"paper": "the paper", "local": "the local loop", "both": "both the paper and the local loop",
-             "not the paper": "not the paper (no local loop)", "neither": "neither", "undetermined": "nothing yet (undetermined)",
-             "uncertified": "nothing yet (a step not certified)", "none": "nothing (no certificate)"}
+             "not the paper": "not the paper (no local loop)", "neither": "neither",
+             "undetermined": "nothing yet (undetermined)", "uncertified": "nothing yet (a step not certified)",
+             "none": "nothing (no certificate)"}
     summary = "; ".join(f"{names[w]} at {_by_scheme(who_at[w])}" for w in names if w in who_at)
     diff = (f"Disputed closed loops (local or certified J^tr off the paper's, {len(rows)} loops; the section 'Who was "
             f"right'): the certificate confirms {summary}.")
@@ -90,8 +91,9 @@ def disputed_section(oscillator: OscillatorStudy, certified: CertifiedStudy) -> 
         "certified J^tr differs from it. Grid: the exact grid loop (against l*_grid); local: the refined loop "
         "(IPOPT from the grid seeds and the shifted previous plan, local optima); certified: every step a certified "
         "global optimum, with the loop's worst gap and least proven tie margin (a range over the tie tree where "
-        "near-ties were followed). The last column is what the certificate confirms: the paper's or the local J^tr when within the paper's printed precision "
-        f"({PAPER_PRECISION:g} relative) of the certified one (of one of the tie tree's).\n\n"
+        "near-ties were followed). The last column is what the certificate confirms: the paper's or the local J^tr "
+        f"when within the paper's printed precision ({PAPER_PRECISION:g} relative) of the certified one (of one of "
+        "the tie tree's).\n\n"
         "| scheme | N | grid J^tr | local J^tr | certified J^tr | paper | the certificate confirms |\n"
         "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
 
