@@ -100,9 +100,10 @@ class Relaxation:
         lo[self.nx:self.nx + self.nu] = np.tile(model.input_lo, N)
         hi[self.nx:self.nx + self.nu] = np.tile(model.input_hi, N)
         self.first = None
-        if first is not None:  # a sub-box of U for u(0)
+        if first is not None:  # sub-boxes of U for u(0) (shape (m,)) or for u(0..K-1) (shape (K, m))
             self.first = tuple(np.asarray(v, dtype=float).copy() for v in first)
-            lo[self.nx:self.nx + self.m], hi[self.nx:self.nx + self.m] = self.first
+            K = self.first[0].size // self.m
+            lo[self.nx:self.nx + K * self.m], hi[self.nx:self.nx + K * self.m] = (v.ravel() for v in self.first)
         self.lo, self.hi = lo, hi
         self.xj_cols = (self.ks - self.off) * n + self.j
         # one lap of an orbit: its phase is fixed so that x_j(0) is its least x_j (rows x_j(0) - x_j(k) <= 0)
@@ -349,7 +350,8 @@ class Relaxation:
             return float(np.dot(self.tw * self.s.scale, x[:, self.j] ** 3)), (x, u)
         u = model.clip_input(np.asarray(u, dtype=float).reshape(self.N, self.m))
         if self.first is not None:
-            u[0] = np.clip(u[0], *self.first)
+            K = self.first[0].size // self.m
+            u[:K] = np.clip(u[:K], *(v.reshape(K, self.m) for v in self.first))
         xs = self.simulate(u)
         if model.admissible is not None:
             if model.trajectory_violation(xs, u) > 0:

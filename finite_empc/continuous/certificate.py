@@ -97,9 +97,11 @@ class Certificate:
         intervals must contain ``X_j``): a lower bound on ``l^p(Pi^p)`` with
         weights ``1/p`` (Definition 'Optimal periodic orbit').
     first_lo, first_hi : ndarray or None
-        Bounds of the first input ``u(0)`` if it is restricted further than
-        ``U`` (a sub-box of ``U``; the certificate then bounds the plans whose
-        first input lies in it, e.g. for a tie margin).
+        Bounds of the first input ``u(0)`` (shape ``(m,)``), or of the first
+        ``K <= N`` inputs ``u(0..K-1)`` (shape ``(K, m)``), if they are
+        restricted further than ``U`` (sub-boxes of ``U``; the certificate then
+        bounds the plans whose first inputs lie in them, e.g. for a tie
+        margin; ``K > 1`` for the block that p-step MPC applies).
     phase_fixed : bool
         With ``periodic``: the bound is proven over the laps whose ``x_j(0)``
         is their least ``x_j`` (rows ``x_j(0) - x_j(k) <= 0``, ``k = 1..p-1``,
@@ -345,10 +347,11 @@ def _leaf_bound(cert, A, B, Ax0, const, lo, hi, leaf: Leaf, where: str) -> Fract
             total += min(r * blo, r * bhi)
     ulo = [_Q(float(v)) for v in cert.input_lo]
     uhi = [_Q(float(v)) for v in cert.input_hi]
-    first = (ulo, uhi) if cert.first_lo is None else ([_Q(float(v)) for v in cert.first_lo],
-                                                      [_Q(float(v)) for v in cert.first_hi])
+    first = [] if cert.first_lo is None else [
+        ([_Q(float(v)) for v in a], [_Q(float(v)) for v in b])
+        for a, b in zip(np.atleast_2d(cert.first_lo), np.atleast_2d(cert.first_hi))]
     for k in range(N):
-        lo_u, hi_u = first if k == 0 else (ulo, uhi)
+        lo_u, hi_u = first[k] if k < len(first) else (ulo, uhi)
         for i in range(m):
             r = sum((B[q][i] * L[k][q] for q in range(n)), _Q(0))
             total += min(r * lo_u[i], r * hi_u[i])
@@ -386,9 +389,11 @@ def check_certificate(cert: Certificate) -> Fraction:
         if cert.periodic:
             raise CertificateError("first_lo, first_hi: not defined for a periodic orbit")
         a, b = np.asarray(cert.first_lo, dtype=float), np.asarray(cert.first_hi, dtype=float)
-        if a.shape != cert.input_lo.shape or b.shape != cert.input_hi.shape or np.any(a < cert.input_lo) \
-                or np.any(b > cert.input_hi) or np.any(a > b):
-            raise CertificateError("first_lo, first_hi: expected a nonempty sub-box of U")
+        m = cert.input_lo.shape[0]
+        if a.shape != b.shape or a.shape not in ((m,), *((K, m) for K in range(1, N + 1))) \
+                or np.any(a < cert.input_lo) or np.any(b > cert.input_hi) or np.any(a > b):
+            raise CertificateError(f"first_lo, first_hi: expected nonempty sub-boxes of U, of shape ({m},) or "
+                                   f"(K, {m}) with K <= {N}")
     xlo, xhi = Fraction(float(cert.state_lo[j])), Fraction(float(cert.state_hi[j]))
     lo = {k: _Q(float(v)) for k, v in zip(terms, cert.root_lo)}
     hi = {k: _Q(float(v)) for k, v in zip(terms, cert.root_hi)}

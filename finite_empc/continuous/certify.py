@@ -242,7 +242,7 @@ class TieMargin(NamedTuple):
     certified: bool
     nodes: int
     tie: bool = False
-    alternative: object = None  # with tie: the inputs of the near-tie plan found (its first input is distance away)
+    alternative: object = None  # with tie: the inputs of the near-tie plan found (a first input distance away)
 
 
 def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie_tolerance=1e-6, seeds=None,
@@ -254,7 +254,10 @@ def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie
     half-boxes ``u_0,i >= reference_i + distance`` and ``u_0,i <= reference_i -
     distance`` inside ``U``; each is searched with the first input restricted
     (a certificate with ``first_lo``, ``first_hi``) and the least proven bound
-    counts. ``margin = that bound - value`` (``value``: the certified optimum,
+    counts. A ``reference`` of shape ``(K, m)`` is a block of first inputs
+    (p-step MPC applies ``K = p`` of them): then the plans any of whose first
+    ``K`` inputs is ``distance`` away, the union of the half-boxes of every
+    ``u_k,i``, ``k < K`` (``bounds`` keyed ``(k, i, side)``). ``margin = that bound - value`` (``value``: the certified optimum,
     solved here if not given), rounded down: ``margin > 0`` proves that every
     optimal plan starts within ``distance`` of ``reference``. A search stops
     proving once its bound exceeds ``value + tie_tolerance``, so the margin is
@@ -268,7 +271,11 @@ def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie
     d = as_discount(discount)
     x = initial_state(model, x0)
     N = int(horizon)
-    ref = np.asarray(reference, dtype=float).reshape(model.input_dim)
+    ref = np.asarray(reference, dtype=float)
+    block = ref.ndim == 2
+    if ref.shape != (model.input_dim,) and not (block and ref.shape[1] == model.input_dim and 1 <= len(ref) <= N):
+        raise ValueError(f"reference: expected shape ({model.input_dim},) or (K, {model.input_dim}) with "
+                         f"1 <= K <= {N}, got {ref.shape}")
     if not (isinstance(distance, (int, float)) and distance > 0):
         raise ValueError(f"distance={distance!r}: expected a number > 0")
     wx = _exact_weights(d, N)
@@ -279,22 +286,22 @@ def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie
         value = solve_global(model, x, N, d, entries, tol=tol, max_iter=max_iter, time_limit=time_limit,
                              max_nodes=max_nodes)[2]
     bounds, nodes, tie, alternative = [], 0, False, None
-    for i in range(model.input_dim):
-        for side in (+1, -1):
-            lo, hi = model.input_lo.copy(), model.input_hi.copy()
-            if side > 0:
-                lo[i] = ref[i] + distance
-            else:
-                hi[i] = ref[i] - distance
-            if lo[i] > hi[i]:
-                continue  # this half-box misses U
-            found = search(model, x, w, wx, incumbents=[], polish=None, tol_abs=TOL, tol_rel=TOL,
-                           time_limit=time_limit, max_nodes=max_nodes, first=(lo, hi),
-                           cutoff=value + 2 * tie_tolerance, stop_below=value + tie_tolerance)
-            bounds.append(((i, side), round_down(found.bound)))
-            nodes += found.nodes
-            if found.value <= value + tie_tolerance and not tie:
-                tie, alternative = True, found.inputs
+    rows = ref if block else ref[None, :]
+    for k, i, side in ((k, i, side) for k in range(len(rows)) for i in range(model.input_dim) for side in (+1, -1)):
+        lo, hi = np.tile(model.input_lo, (len(rows), 1)), np.tile(model.input_hi, (len(rows), 1))
+        if side > 0:
+            lo[k, i] = rows[k, i] + distance
+        else:
+            hi[k, i] = rows[k, i] - distance
+        if lo[k, i] > hi[k, i]:
+            continue  # this half-box misses U
+        found = search(model, x, w, wx, incumbents=[], polish=None, tol_abs=TOL, tol_rel=TOL,
+                       time_limit=time_limit, max_nodes=max_nodes, first=(lo, hi) if block else (lo[0], hi[0]),
+                       cutoff=value + 2 * tie_tolerance, stop_below=value + tie_tolerance)
+        bounds.append(((k, i, side) if block else (i, side), round_down(found.bound)))
+        nodes += found.nodes
+        if found.value <= value + tie_tolerance and not tie:
+            tie, alternative = True, found.inputs
     least = min((b for _, b in bounds), default=math.inf)
     margin = least - value if math.isfinite(least) else math.inf
     return TieMargin(margin=margin, value=value, bounds=tuple(bounds), certified=margin >= tie_tolerance, nodes=nodes,

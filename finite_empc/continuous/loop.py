@@ -54,16 +54,18 @@ def _shifted(plan, a: int):
             np.vstack([us, np.repeat(us[-1:], N - len(us), axis=0)]))
 
 
-def _solve(model, x, N, d, w, entries, solver, tol, max_iter, time_limit, check_ties, tie_distance, tie_tolerance):
-    """One MPC step's plan (a LocalSolution-like tuple) and the extra StepRecord fields of a certified solve."""
+def _solve(model, x, N, d, w, entries, solver, tol, max_iter, time_limit, check_ties, tie_distance, tie_tolerance,
+           apply=1):
+    """One MPC step's plan (a LocalSolution-like tuple) and the extra StepRecord fields of a certified solve; the tie
+    margin is that of the ``apply`` inputs the step applies (p-step MPC: the whole block)."""
     if solver == "local":
         return solve_local(model, x, N, w, entries, tol, max_iter), {}
     inputs, states, value, bound, gap, certified, _, found, projection, status = solve_global(
         model, x, N, d, entries, tol=tol, max_iter=max_iter, time_limit=time_limit)
     extra = {"gap": gap, "certified": certified, "seed": found.found_by}
     if check_ties:
-        tm = first_input_margin(model, x, N, d, inputs[0], tie_distance, tie_tolerance=tie_tolerance, value=value,
-                                time_limit=time_limit)
+        tm = first_input_margin(model, x, N, d, inputs[0] if apply == 1 else inputs[:apply], tie_distance,
+                                tie_tolerance=tie_tolerance, value=value, time_limit=time_limit)
         extra.update(margin=tm.margin, determined=tm.certified)
         if tm.alternative is not None:
             extra["alternative"] = tm.alternative
@@ -150,8 +152,10 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
     check_ties, tie_distance, tie_tolerance : bool, float, float
         ``solver="global"``: also certify each step's margin
         (:func:`~finite_empc.continuous.certify.first_input_margin` with these
-        settings); :attr:`ContinuousClosedLoop.undetermined` lists the steps
-        where it is not proven.
+        settings; with ``apply = p > 1`` the margin of the whole block of ``p``
+        inputs the step applies: every plan one of whose first ``p`` inputs is
+        ``tie_distance`` away); :attr:`ContinuousClosedLoop.undetermined`
+        lists the steps where it is not proven.
     follow_ties : int
         With ``check_ties``: follow, besides the MPC's own choice, the
         near-tie plan found at undetermined steps (its first ``apply`` inputs,
@@ -241,7 +245,7 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
             entries = [("default", s, True) for s in default_seed(model, N)]
         try:
             plan, extra = _solve(model, x, N, d, w, entries, solver, tol, max_iter, time_limit, check_ties,
-                                 tie_distance, tie_tolerance)
+                                 tie_distance, tie_tolerance, apply)
         except InfeasibleError as e:
             raise InfeasibleError(f"closed loop step t={t}, state x={x.tolist()}: {e}") from None
         except ValueError as e:

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from finite_empc.continuous import optimal_periodic_orbit, oscillator_model, solve_ocp
+from finite_empc.continuous import closed_loop, optimal_periodic_orbit, oscillator_model, solve_ocp
 from finite_empc.continuous._cuts import CutSet
 from finite_empc.continuous._envelope import cut_is_valid, exact_cut
 from finite_empc.continuous.certificate import Leaf, Split, check_certificate, plan_value, reach_hull
@@ -227,6 +227,49 @@ def test_planted_tie_is_found_and_a_clear_choice_is_determined():
     sides = dict(only_u1.bounds)
     assert sides[(0, 1)] - only_u1.value >= 2.9e-5  # u_1 >= -0.099 costs 3 (0.1)^2 1e-3 more, proven
     assert only_u1.tie and not only_u1.certified  # the u_2 half-boxes still hold optimal plans
+
+
+def _free_last_model():
+    from finite_empc.continuous.model import ContinuousModel
+    from finite_empc.continuous.structure import LinearCubic
+
+    A, B = np.diag([0.5, 0.5]), np.array([[1.0], [0.0]])
+    return ContinuousModel("free_last", lambda x, u, ops: ops.mtimes(A, x) + ops.mtimes(B, u),
+                           lambda x, u, ops: x[0] ** 3, [-1.0, -1.0], [1.0, 1.0], [-0.1], [0.1],
+                           structure=LinearCubic(A, B, 0, 1.0))
+
+
+def test_the_margin_of_a_block_of_inputs_sees_ties_after_the_first():
+    """p-step MPC applies a block of inputs: a tie in a later one of them (here the last input of an N = 2 plan, which
+    no stage cost sees) leaves the step undetermined, though its first input is determined."""
+    from dataclasses import replace
+
+    from finite_empc.continuous.certificate import CertificateError, check_certificate
+    from finite_empc.continuous.certify import first_input_margin
+
+    m, x0 = _free_last_model(), [0.4, 0.3]
+    plan = solve_ocp(m, x0, 2, "undiscounted", solver="global")
+    assert plan.certified and plan.inputs[0, 0] == -0.1
+    first = first_input_margin(m, x0, 2, "undiscounted", plan.inputs[0], 1e-3, value=plan.value)
+    assert first.certified and first.margin >= 3e-5 and [k for k, _ in first.bounds] == [(0, 1)]
+    block = first_input_margin(m, x0, 2, "undiscounted", plan.inputs[:2], 1e-3, value=plan.value)
+    assert block.tie and not block.certified and abs(block.margin) <= 1e-12
+    assert [k for k, _ in block.bounds] == [(0, 0, 1), (1, 0, 1), (1, 0, -1)]  # u_0 <= -0.101 misses U
+    with pytest.raises(ValueError, match="reference: expected shape"):
+        first_input_margin(m, x0, 2, "undiscounted", np.zeros((3, 1)), 1e-3, value=plan.value)
+    pstep = closed_loop(m, x0, 2, "undiscounted", 4, apply=2, solver="global", check_ties=True)
+    one = closed_loop(m, x0, 2, "undiscounted", 4, apply=1, solver="global", check_ties=True)
+    assert pstep.undetermined == [0, 2] and one.undetermined == []
+    # the certificate of a block search restricts u(0..K-1); a block longer than the horizon is rejected
+    from finite_empc.continuous._bnb import search
+
+    w = (1.0, 1.0)
+    found = search(m, np.array(x0), np.array(w), w, incumbents=[], polish=None, tol_abs=1e-9, tol_rel=1e-9,
+                   time_limit=10, max_nodes=1000, first=(np.array([[-0.1], [0.0]]), np.array([[0.1], [0.1]])))
+    cert = found.certificate
+    assert cert.first_lo.shape == (2, 1) and check_certificate(cert) == found.bound
+    with pytest.raises(CertificateError, match="first_lo, first_hi"):
+        check_certificate(replace(cert, first_lo=np.zeros((3, 1)), first_hi=np.zeros((3, 1))))
 
 
 def test_oscillator_wait_at_n9_is_determined(osc):
