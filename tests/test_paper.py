@@ -136,23 +136,24 @@ def test_certified_loops_report(tmp_path, monkeypatch):
     monkeypatch.setattr(certified, "_claimed", lambda N: N >= 3)
     monkeypatch.setattr(certified, "CERTIFY_STEPS", 31)
     monkeypatch.setattr(certified, "SS_HORIZON", 3)  # the paper's x0^2 loop is the certified MPC's at N = 3
-    monkeypatch.setattr(certified, "LONG_RUN_HORIZONS", {"pstep": (6,)})  # as undiscounted N = 20, --certify-long
+    monkeypatch.setattr(certified, "LONG_RUN_HORIZONS", {"linear": (6,)})  # as undiscounted N = 20, --certify-long
     run = Run(tmp_path, "quick", None)
     run.settings = {**run.settings, "certify_long": True}
     study = certified.certified_oscillator(run)
     assert set(study.results) == {("undiscounted", 2), ("linear", 2), ("undiscounted", 3), ("undiscounted", 4),
-                                  ("linear", 3), ("pstep", 6)}
+                                  ("linear", 3), ("linear", 6)}
     from finite_empc.paper._text import spans
 
     assert spans((15, 16, 17, 20, 22, 23)) == "15..17, 20, 22, 23" and spans(range(1, 15)) == "1..14"
-    for (name, N), (jtr, jav, gap, undetermined, ok, *_, leaves) in study.results.items():
-        assert ok and gap <= 1e-9 and (undetermined == () or N == 4)
+    for (name, N), r in study.results.items():
+        jav, gap, undetermined, ok, leaves = r.excess, r.worst_gap, r.undetermined, r.certified, r.leaves_at
+        assert ok and gap <= 1e-9 and (undetermined == () or N == 4) and r.failure is None
         # N = 2, 3: the certified MPC stays at x0^1; undiscounted N = 4 leaves at once (near-ties only later)
         assert leaves == (None if N < 4 else 0) and (jav == pytest.approx(0.2047, abs=1e-4)) == (N < 4)
         assert all(t > 0 for t in undetermined)
     text = write_report(run, [study]).read_text()
     assert "Certified continuous closed loops" in text and "confirms the paper" in text
-    assert "with `--certify-long` also pstep N = 6 (900 s per search)" in text
+    assert "with `--certify-long` also linear N = 6 (900 s per search)" in text
     assert "the paper's claim (i)" in text and "none at N = 3: the optimum waits" in text
     assert "it fails at N = 4: the certified MPC leaves x0^1" in text and "; stays at x0^1 |" in text
     rows = list(csv.DictReader(open(tmp_path / "tp_aap_certified.csv")))

@@ -290,7 +290,13 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
             unfollowed += 1
             continue
         budget -= 1
-        tree = _branch(model, X, U, records, t, start, alternative, {**kw, "follow_ties": budget}, (ls, period))
+        try:
+            tree = _branch(model, X, U, records, t, start, alternative, {**kw, "follow_ties": budget}, (ls, period))
+        except InfeasibleError:
+            # measured once (p*-step N = 7, a branch's state 6e-17 from where every input leaves X, in exact
+            # arithmetic): the branch cannot be followed; the tree stays incomplete, the loop itself stands
+            unfollowed += 1
+            continue
         budget -= len(tree) - 1
         unfollowed += tree[0].unfollowed  # the branch's count covers the sub-branches forking from it
         branches += tree

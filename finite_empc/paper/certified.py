@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from ..errors import InfeasibleError
 from ..mpc import PAPER_SCHEMES
 from ._text import number, spans
 from .data import PAPER_P_STAR, PAPER_SS_HORIZON, PAPER_T0, paper_by_horizon, paper_series
@@ -107,6 +108,7 @@ class CertifiedLoop(NamedTuple):
     tree: tuple  # (least J^tr, largest J^tr, tie branches followed, tie tree complete, the tree's distinct J^tr)
     least_margin: float | None  # the least proven tie margin over the loop's steps
     leaves_at: int | None  # the step whose input leaves x0^1; None: stays there
+    failure: str | None = None  # why the loop could not be certified (an exact infeasibility), else None
 
 
 def _task(task):
@@ -117,9 +119,14 @@ def _task(task):
     t = time.perf_counter()
     model = oscillator_model()
     limit = LONG_TIME_LIMIT if N in (*LONG_HORIZONS.get(name, ()), *LONG_RUN_HORIZONS.get(name, ())) else TIME_LIMIT
-    cl = closed_loop(model, "x0^1", N, disc, CERTIFY_STEPS, apply=apply, solver="global",
-                     check_ties=True, tie_distance=TIE_DISTANCE, tie_tolerance=TIE_TOLERANCE, stop_periodic=1e-10,
-                     time_limit=limit, l_star=_WORK["l_star"], shift=True, follow_ties=FOLLOW_TIES)
+    try:
+        cl = closed_loop(model, "x0^1", N, disc, CERTIFY_STEPS, apply=apply, solver="global",
+                         check_ties=True, tie_distance=TIE_DISTANCE, tie_tolerance=TIE_TOLERANCE, stop_periodic=1e-10,
+                         time_limit=limit, l_star=_WORK["l_star"], shift=True, follow_ties=FOLLOW_TIES)
+    except InfeasibleError as e:  # one loop that cannot be certified must not end the study
+        nan = float("nan")
+        return CertifiedLoop(nan, nan, None, (), False, 0, None, time.perf_counter() - t, (nan, nan, 0, False, ()),
+                             None, None, failure=str(e))
     jav = cl.average_cost(PAPER_P_STAR) - _WORK["l_star"]
     lo, hi = cl.transient_range(PAPER_T0, PAPER_P_STAR)
     tree = (cl, *cl.branches)  # a verdict on the tree needs every step of every branch certified
@@ -145,6 +152,8 @@ def loop_verdict(r: CertifiedLoop, paper: float | None) -> tuple:
     :data:`PAPER_PRECISION` relative (it prints 4 significant digits).
     """
     lo, hi, nb, complete, values = r.tree
+    if r.failure:
+        return "uncertified", f"not certified: {r.failure}"
     if not r.certified:
         return "uncertified", "not every step certified (of the loop or of a tie branch)"
     if paper is None:

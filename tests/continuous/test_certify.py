@@ -445,6 +445,24 @@ def test_tie_branches_are_followed(osc):
     assert lo <= cl.transient_performance(25, 6) <= hi and lo <= branch.transient_performance(25, 6) <= hi
 
 
+def test_a_tie_branch_that_cannot_be_followed_leaves_the_tree_incomplete(monkeypatch):
+    """A branch whose state admits no exactly feasible plan (measured once, 6e-17 outside X) is counted as
+    unfollowed: the loop itself stands, its tie tree is not complete."""
+    import finite_empc.continuous.loop as loop
+    from finite_empc.errors import InfeasibleError
+
+    def fail(*args, **kwargs):
+        raise InfeasibleError("no exactly feasible plan")
+
+    m, x0 = _free_last_model(), [0.4, 0.3]
+    full = closed_loop(m, x0, 2, "undiscounted", 4, apply=2, solver="global", check_ties=True, follow_ties=4)
+    assert full.branches and full.tie_tree_complete
+    monkeypatch.setattr(loop, "_branch", fail)
+    cut = closed_loop(m, x0, 2, "undiscounted", 4, apply=2, solver="global", check_ties=True, follow_ties=4)
+    assert not cut.branches and not cut.tie_tree_complete and cut.unfollowed == len(cut.undetermined) == 2
+    np.testing.assert_array_equal(cut.states, full.states)
+
+
 def test_the_tie_tree_forks_again_until_complete(osc):
     """LDE N = 4 from x0^1: the near-tie branches have near-ties of their own; a budget of 32 follows them all."""
     from finite_empc.continuous import closed_loop
