@@ -57,8 +57,10 @@ LONG_HORIZONS = {"undiscounted": (15, 21, 27)}
 #: a time, each with its tie margins): LDE N = 15..18 in 43, 57, 86, 125 s; p*-step N = 15..21 in 6-37 s (N = 22
 #: and 24: a search ends at its time limit, gaps 9e-4 and 0.03); undiscounted N = 16..19 in 47, 154, 140, 211 s
 #: (N = 20: not done after 9 min). Chosen to keep --certify under 30 min; undiscounted N = 19 is one where the
-#: refined local loop differs from the paper.
-MOVING_HORIZONS = {"linear": (15, 16), "pstep": tuple(range(15, 22)), "undiscounted": (16, 17, 19)}
+#: refined local loop differed from the paper. Session 13: the p*-step margins cover the whole applied block (4 p*
+#: half-box searches per solve instead of 4): N = 15..21 in 30, 27, 23, 35, 39, 101, 175 s, all still determined;
+#: N = 21 left out for the time.
+MOVING_HORIZONS = {"linear": (15, 16), "pstep": tuple(range(15, 21)), "undiscounted": (16, 17, 19)}
 #: Disputed loops (the refined local J^tr off the paper's) too long for the 30 min of --certify, run with
 #: ``--certify-long`` (their searches get LONG_TIME_LIMIT). Measured (session 13, one core, beside other work):
 #: undiscounted N = 20 in 766 s (a complete tie tree of 7 branches), N = 23 in 1137 s (one near-tie, 2 distinct J^tr
