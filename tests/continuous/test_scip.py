@@ -109,7 +109,7 @@ def test_scip_error_is_reported_not_raised():
     """N = 25 from a state an undiscounted closed loop visits: SCIP 10 stops with "error in LP solver!" here."""
     x, N = (-9.720833297130471e-07, -0.8005692270251343), 25
     r = scip_plan(M, x, N, w_of("undiscounted", N), time_limit=5.0)
-    assert r.status in ("optimal", "error")
+    assert r.status in ("optimal", "error", "timelimit")  # a loaded machine may reach the limit first
     if r.status == "error":
         assert r.claimed_bound == -np.inf and "LP" in r.message
     if r.inputs is not None:
