@@ -43,7 +43,8 @@ def test_each_dispute_ends_with_what_the_certificate_confirms():
     rows = {(name.strip("| "), int(N)): r for (name, N), r in rows.items()}
     assert ("linear", 3) not in rows  # local and certified agree with the paper: no dispute
     assert rows[("linear", 2)].endswith("| the local loop: the paper's loop is not the MPC's |")
-    assert "[3.538000, 3.544000] (3 J^tr)" in rows[("linear", 4)] and "the local loop" in rows[("linear", 4)]
+    assert "[3.538000, 3.544000] (3 J^tr) (gap 5.0e-10, near-ties at 1 step)" in rows[("linear", 4)]
+    assert "the local loop" in rows[("linear", 4)]
     assert rows[("linear", 5)].endswith("| the paper and the local loop |")
     assert rows[("linear", 6)].endswith("| neither: the paper's and the local loop are not the MPC's |")
     assert "undetermined at step 9" in rows[("linear", 7)]

@@ -70,9 +70,12 @@ def disputed_section(oscillator: OscillatorStudy, certified: CertifiedStudy) -> 
             lo, hi, _, complete, values = loop.tree
             value = (f"[{lo:.6f}, {hi:.6f}] ({len(values)} J^tr)" if loop.undetermined and complete
                      else f"{loop.transient:.6f}")
-            margin = "-" if loop.least_margin is None else f"{loop.least_margin:.1e}"
+            # the least margin of a loop with near-ties is that of a search stopped at a near-tie: not informative
+            margin = (f"near-ties at {len(loop.undetermined)} step{'s' if len(loop.undetermined) > 1 else ''}"
+                      if loop.undetermined else "margin -" if loop.least_margin is None else
+                      f"margin {loop.least_margin:.1e}")
             gap = "-" if loop.worst_gap is None else f"{loop.worst_gap:.1e}"
-            cert = f"{value} (gap {gap}, margin {margin})"
+            cert = f"{value} (gap {gap}, {margin})"
         grid = oscillator.transient.get((name, N))
         rows.append(f"| {name} | {N} | {'-' if grid is None else f'{grid:.6f}'} | "
                     f"{'-' if mine is None else f'{mine:.6f}'} | {cert} | {paper:.6f} | {words} |")
@@ -91,7 +94,7 @@ def disputed_section(oscillator: OscillatorStudy, certified: CertifiedStudy) -> 
         "certified J^tr differs from it. Grid: the exact grid loop (against l*_grid); local: the refined loop "
         "(IPOPT from the grid seeds and the shifted previous plan, local optima); certified: every step a certified "
         "global optimum, with the loop's worst gap and least proven tie margin (a range over the tie tree where "
-        "near-ties were followed). The last column is what the certificate confirms: the paper's or the local J^tr "
+        "near-ties were followed, and how many steps had them). The last column is what the certificate confirms: the paper's or the local J^tr "
         f"when within the paper's printed precision ({PAPER_PRECISION:g} relative) of the certified one (of one of "
         "the tie tree's).\n\n"
         "| scheme | N | grid J^tr | local J^tr | certified J^tr | paper | the certificate confirms |\n"
