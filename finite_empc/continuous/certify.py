@@ -257,9 +257,10 @@ def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie
     counts. A ``reference`` of shape ``(K, m)`` is a block of first inputs
     (p-step MPC applies ``K = p`` of them): then the plans any of whose first
     ``K`` inputs is ``distance`` away, the union of the half-boxes of every
-    ``u_k,i``, ``k < K`` (``bounds`` keyed ``(k, i, side)``). ``margin = that bound - value`` (``value``: the certified optimum,
-    solved here if not given), rounded down: ``margin > 0`` proves that every
-    optimal plan starts within ``distance`` of ``reference``. A search stops
+    ``u_k,i``, ``k < K`` (``bounds`` keyed ``(k, i, side)``). ``margin = that
+    bound - value`` (``value``: the certified optimum, solved here if not
+    given), rounded down: ``margin > 0`` proves that every optimal plan starts
+    within ``distance`` of ``reference`` (its first ``K`` inputs). A search stops
     proving once its bound exceeds ``value + tie_tolerance``, so the margin is
     a proven lower bound, not the exact difference, and ``certified`` says
     that it reached ``tie_tolerance`` (the step is determined); False means a

@@ -94,9 +94,9 @@ def disputed_section(oscillator: OscillatorStudy, certified: CertifiedStudy) -> 
         "certified J^tr differs from it. Grid: the exact grid loop (against l*_grid); local: the refined loop "
         "(IPOPT from the grid seeds and the shifted previous plan, local optima); certified: every step a certified "
         "global optimum, with the loop's worst gap and least proven tie margin (a range over the tie tree where "
-        "near-ties were followed, and how many steps had them). The last column is what the certificate confirms: the paper's or the local J^tr "
-        f"when within the paper's printed precision ({PAPER_PRECISION:g} relative) of the certified one (of one of "
-        "the tie tree's).\n\n"
+        "near-ties were followed, and how many steps had them). The last column is what the certificate confirms: "
+        f"the paper's or the local J^tr when within the paper's printed precision ({PAPER_PRECISION:g} relative) "
+        "of the certified one (of one of the tie tree's).\n\n"
         "| scheme | N | grid J^tr | local J^tr | certified J^tr | paper | the certificate confirms |\n"
         "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
 
