@@ -24,6 +24,7 @@ from .refined import (
     SS_NEAR,
     RefinedStudy,
 )
+from .verdicts import disputed_from
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -43,7 +44,7 @@ def write_report(run: Run, findings) -> Path:
         for d, s in _texts(finding):
             diffs += d
             sections.append(s)
-    d, s = _disputed(findings)
+    d, s = disputed_from(findings)
     diffs += d
     sections += [s] if s else []
     head = [
@@ -73,16 +74,6 @@ def _texts(finding) -> list:
             GridConvergence: _convergence, CertifiedStudy: certified_section,
             DiscountStudy: discount_section}[type(finding)]
     return [text(finding)]
-
-
-def _disputed(findings) -> tuple:
-    """The verdict table of the disputed closed loops, where the grid study and the certified loops both ran."""
-    from .certified import CertifiedStudy
-    from .verdicts import disputed_section
-
-    grid = next((f for f in findings if isinstance(f, OscillatorStudy)), None)
-    certified = next((f for f in findings if isinstance(f, CertifiedStudy)), None)
-    return disputed_section(grid, certified) if grid is not None and certified is not None else ([], "")
 
 
 def _peak_rss_gb() -> float:

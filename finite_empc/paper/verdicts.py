@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from .certified import CertifiedStudy
     from .oscillator import OscillatorStudy
 
-__all__ = ["LOCAL_OFF", "disputed_section"]
+__all__ = ["LOCAL_OFF", "disputed_from", "disputed_section"]
 
 #: A refined local loop is disputed when its J^tr is this far from the paper's (the refined section's threshold).
 LOCAL_OFF = 1e-4
@@ -99,6 +99,16 @@ def disputed_section(oscillator: OscillatorStudy, certified: CertifiedStudy) -> 
         "of the certified one (of one of the tie tree's).\n\n"
         "| scheme | N | grid J^tr | local J^tr | certified J^tr | paper | the certificate confirms |\n"
         "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
+
+
+def disputed_from(findings) -> tuple:
+    """:func:`disputed_section` of the grid study and the certified loops among a run's findings, where both ran."""
+    from .certified import CertifiedStudy
+    from .oscillator import OscillatorStudy
+
+    grid = next((f for f in findings if isinstance(f, OscillatorStudy)), None)
+    certified = next((f for f in findings if isinstance(f, CertifiedStudy)), None)
+    return disputed_section(grid, certified) if grid is not None and certified is not None else ([], "")
 
 
 def _by_scheme(by: dict) -> str:
