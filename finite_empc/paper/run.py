@@ -189,7 +189,8 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         waits at ``x0^1``, loops that move beyond N = 14), the paper's Fig.
         'ss' loop from ``x0^2`` checked against the certified MPC, the
         certified ``l^p`` (:data:`CERTIFY_PERIODS`) and the certified discount
-        loops (measured: 28 min 38 s on 2 cores).
+        loops (measured in session 12: 28 min 38 s on 2 cores; the p*-step
+        margins over the whole applied block, session 13, add about 2 min).
     certify_long : bool
         With ``certify``: also the disputed loops that take longer
         (:data:`finite_empc.paper.certified.LONG_RUN_HORIZONS`; undiscounted

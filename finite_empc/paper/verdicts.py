@@ -10,14 +10,9 @@ which of the paper and the local loop it confirms, or why it cannot say.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from ._text import spans
-from .certified import LONG_RUN_HORIZONS, PAPER_PRECISION, loop_verdict
-
-if TYPE_CHECKING:
-    from .certified import CertifiedStudy
-    from .oscillator import OscillatorStudy
+from .certified import LONG_RUN_HORIZONS, PAPER_PRECISION, CertifiedStudy, loop_verdict
+from .oscillator import OscillatorStudy
 
 __all__ = ["LOCAL_OFF", "disputed_from", "disputed_section"]
 
@@ -26,20 +21,19 @@ LOCAL_OFF = 1e-4
 
 
 def _verdict(loop, local: float | None, paper: float, long_run: bool = False) -> tuple:
-    """``(who, words)``: ``who`` in ``"paper"``, ``"local"``, ``"both"``, ``"not the paper"``, ``"neither"``,
-    ``"undetermined"``,
-    ``"uncertified"``, ``"none"``; ``long_run``: a horizon that ``--certify-long`` certifies."""
+    """``(who, words)``, ``who`` one of ``"paper"``, ``"local"``, ``"both"``, ``"not the paper"``, ``"neither"``,
+    ``"undetermined"``, ``"uncertified"``, ``"none"``; ``long_run``: a horizon that ``--certify-long`` certifies."""
     if loop is None:
         return "none", ("no certificate in this run (`--certify-long` certifies it)" if long_run else
                         "no certificate: beyond the horizons `--certify` runs")
     kind, words = loop_verdict(loop, paper)
     if kind not in ("confirms", "differs"):
         return kind, words
-    values = loop.tree[4] if loop.undetermined else (loop.transient,)
-    local_ok = local is not None and any(abs(local - v) <= PAPER_PRECISION * max(1.0, abs(v)) for v in values)
     if local is None:  # no refined loop at this horizon
         return ("paper", "the paper") if kind == "confirms" else (
             "not the paper", "not the paper: its loop is not the MPC's (no local loop here)")
+    values = loop.tree[4] if loop.undetermined else (loop.transient,)
+    local_ok = any(abs(local - v) <= PAPER_PRECISION * max(1.0, abs(v)) for v in values)
     if kind == "confirms":
         return ("both", "the paper and the local loop") if local_ok else (
             "paper", "the paper: the local loop took a non-global step")
@@ -103,9 +97,6 @@ def disputed_section(oscillator: OscillatorStudy, certified: CertifiedStudy) -> 
 
 def disputed_from(findings) -> tuple:
     """:func:`disputed_section` of the grid study and the certified loops among a run's findings, where both ran."""
-    from .certified import CertifiedStudy
-    from .oscillator import OscillatorStudy
-
     grid = next((f for f in findings if isinstance(f, OscillatorStudy)), None)
     certified = next((f for f in findings if isinstance(f, CertifiedStudy)), None)
     return disputed_section(grid, certified) if grid is not None and certified is not None else ([], "")
