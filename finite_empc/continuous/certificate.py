@@ -390,7 +390,8 @@ def check_certificate(cert: Certificate) -> Fraction:
             raise CertificateError("first_lo, first_hi: not defined for a periodic orbit")
         a, b = np.asarray(cert.first_lo, dtype=float), np.asarray(cert.first_hi, dtype=float)
         m = cert.input_lo.shape[0]
-        if a.shape != b.shape or a.shape not in ((m,), *((K, m) for K in range(1, N + 1))) \
+        block = a.ndim == 2 and a.shape[1] == m and 1 <= len(a) <= N  # u(0..K-1), K <= N
+        if a.shape != b.shape or not (a.shape == (m,) or block) \
                 or np.any(a < cert.input_lo) or np.any(b > cert.input_hi) or np.any(a > b):
             raise CertificateError(f"first_lo, first_hi: expected nonempty sub-boxes of U, of shape ({m},) or "
                                    f"(K, {m}) with K <= {N}")
