@@ -17,14 +17,23 @@ Once the candidate is periodic (a state repeats to ``stop_periodic``), the
 MPC map, a function of the state, repeats the cycle: the steps up to there
 decide the whole loop.
 
+p-step MPC (``apply = p``, e.g. ``nu_N`` of Section 'p-step MPC' with
+``discount="undiscounted"``) solves at ``t = 0, p, 2p, ...`` and applies the
+first ``p`` inputs of the plan: only those states are checked, a step compares
+the whole block of ``p`` inputs, and its tie margin is that of the block (the
+plans one of whose first ``p`` inputs is ``tie_distance`` away; a ``(p, m)``
+reference of :func:`~finite_empc.continuous.certify.first_input_margin`). The
+candidate is periodic once a solve-time state repeats.
+
 Per step the verdict is:
 
-* ``"agrees"``: the optimum is certified, its first input is within ``match``
-  of the candidate's, and every plan whose first input is ``tie_distance``
-  away costs at least ``tie_tolerance`` more (the step is determined);
-* ``"differs"``: certified and determined, and the optimum's first input is
-  more than ``tie_distance`` from the candidate's, so no optimal plan starts
-  with it: the MPC leaves the candidate loop here;
+* ``"agrees"``: the optimum is certified, its first input (block) is within
+  ``match`` of the candidate's, and every plan whose first input (one of the
+  block's) is ``tie_distance`` away costs at least ``tie_tolerance`` more (the
+  step is determined);
+* ``"differs"``: certified and determined, and the optimum's first input (an
+  input of the block) is more than ``tie_distance`` from the candidate's, so no
+  optimal plan starts with it: the MPC leaves the candidate loop here;
 * ``"undetermined"``: anything else (a gap above the tolerance, a margin not
   proven, or a first input between ``match`` and ``tie_distance`` away).
 
@@ -64,19 +73,23 @@ class StepCheck:
     Attributes
     ----------
     step : int
+        The time ``t`` (a multiple of ``apply``).
     state, input : ndarray
-        The candidate's state and (projected) input at this step.
+        The candidate's state and (projected) input at this step; with
+        ``apply = p > 1`` the input is the block ``u(t..t+K-1)``, shape
+        ``(K, m)``, ``K = min(p, inputs left)``.
     value, gap : float
         The certified optimum's cost and its proven gap.
     certified : bool
         Gap within the solver's tolerance (1e-9 absolute and relative).
     first_input : ndarray
-        The certified optimum's first input.
+        The certified optimum's first input (with ``apply > 1``: its first ``K``, shape ``(K, m)``).
     distance : float
         ``max |first_input - input|``.
     margin : float
-        Proven lower bound on how much more a plan whose first input is
-        ``tie_distance`` from ``first_input`` costs (``inf``: no such plan).
+        Proven lower bound on how much more a plan whose first input (one of
+        its first ``K``) is ``tie_distance`` from ``first_input`` costs
+        (``inf``: no such plan).
     determined : bool
         ``margin >= tie_tolerance``.
     verdict : str
@@ -107,15 +120,16 @@ class LoopCheck:
 
     Attributes
     ----------
-    horizon : int
+    horizon, apply : int
     discount : str
     states, inputs : ndarray
         The candidate loop as re-simulated (``len(inputs) + 1`` states) and its projected inputs.
     steps : tuple of StepCheck
-        One per checked step, ``0 .. len(steps) - 1``.
+        One per checked step: ``t = 0, apply, 2 apply, ...`` up to the cycle (or the inputs' end).
     periodic_from, period : int or None
-        ``x(periodic_from) = x(periodic_from - period)`` to ``stop_periodic``
-        (None: the candidate is not periodic within its inputs; every input was checked).
+        ``x(periodic_from) = x(periodic_from - period)`` to ``stop_periodic``,
+        both multiples of ``apply`` (None: the candidate is not periodic within
+        its inputs; every input was checked).
     verdict : str
         ``"confirmed"``, ``"refuted"`` or ``"undetermined"``.
     decided_at : int or None
@@ -134,6 +148,7 @@ class LoopCheck:
     verdict: str
     decided_at: int | None
     projection: float
+    apply: int = 1
 
     @property
     def worst_gap(self) -> float:
@@ -149,7 +164,9 @@ class LoopCheck:
         """One line: the verdict, where it was decided, gaps and margins."""
         head = {"confirmed": "confirmed: the certified MPC applies the candidate's input at every step"
                 + (f" up to its cycle (period {self.period} from step {self.periodic_from})"
-                   if self.periodic_from is not None else f" of the {len(self.steps)} given"),
+                   if self.periodic_from is not None else
+                   f" of the {len(self.steps)} given" + (f" (solves of {self.apply} inputs each)" if self.apply > 1
+                                                         else "")),
                 "refuted": f"refuted at step {self.decided_at}: the certified MPC applies another input there",
                 "undetermined": f"undetermined at step {self.decided_at}"}[self.verdict]
         return (f"{head}; {sum(s.certified for s in self.steps)} of {len(self.steps)} steps certified, worst gap "
@@ -157,10 +174,11 @@ class LoopCheck:
                 f"least margin {self.least_margin:.2e}")
 
 
-def _cycle(states, tol):
-    """The first ``(t, q)`` with ``x(t) = x(t - q)`` to ``tol``, ``q <= 12``; None if none."""
-    for t in range(1, len(states)):
-        for q in range(1, min(12, t) + 1):
+def _cycle(states, tol, apply=1):
+    """The first ``(t, q)`` with ``x(t) = x(t - q)`` to ``tol``, ``t`` and ``q`` multiples of ``apply`` (the solve
+    times of p-step MPC), ``q <= max(12, apply)``; None if none."""
+    for t in range(apply, len(states), apply):
+        for q in range(apply, min(max(12, apply), t) + 1, apply):
             if np.abs(states[t] - states[t - q]).max() <= tol:
                 return t, q
     return None
@@ -172,24 +190,25 @@ def _check_step(args) -> StepCheck:
     entries = [("candidate", seed, True)] + [("default", s, True) for s in default_seed(model, N)]
     inputs, _, value, _, gap, certified, _, found, _, _ = solve_global(
         model, x, N, d, entries, tol=1e-12, max_iter=3000, time_limit=options["time_limit"])
-    tm = first_input_margin(model, x, N, d, inputs[0], options["tie_distance"], tie_tolerance=options["tie_tolerance"],
+    first = inputs[0] if u.ndim == 1 else inputs[:len(u)]  # a block of p-step MPC: its first K inputs
+    tm = first_input_margin(model, x, N, d, first, options["tie_distance"], tie_tolerance=options["tie_tolerance"],
                             value=value, time_limit=options["time_limit"])
-    distance = float(np.abs(inputs[0] - u).max())
+    distance = float(np.abs(first - u).max())
     if certified and tm.certified and distance <= options["match"]:
         verdict = "agrees"
     elif certified and tm.certified and distance > options["tie_distance"]:
         verdict = "differs"
     else:
         verdict = "undetermined"
-    return StepCheck(step=t, state=x, input=u, value=value, gap=gap, certified=certified, first_input=inputs[0].copy(),
+    return StepCheck(step=t, state=x, input=u, value=value, gap=gap, certified=certified, first_input=first.copy(),
                      distance=distance, margin=tm.margin, determined=tm.certified, verdict=verdict,
                      nodes=found.nodes + tm.nodes, seconds=time.perf_counter() - t0)
 
 
 def verify_closed_loop(model: ContinuousModel, x0, horizon: int, discount, inputs, *, match: float = 1e-6,
                        tie_distance: float = 1e-3, tie_tolerance: float = 1e-6,
-                       time_limit: float = DEFAULT_TIME_LIMIT, stop_periodic: float = 1e-10, executor=None,
-                       progress=None) -> LoopCheck:
+                       time_limit: float = DEFAULT_TIME_LIMIT, stop_periodic: float = 1e-10, apply: int = 1,
+                       executor=None, progress=None) -> LoopCheck:
     """Whether the candidate loop from ``x0`` with ``inputs`` is the certified MPC closed loop ``mu_N``.
 
     See the module docstring for the verdicts. Each step's horizon-``N``
@@ -217,7 +236,10 @@ def verify_closed_loop(model: ContinuousModel, x0, horizon: int, discount, input
         Seconds per certified search (the optimum, and each half-box of the margin).
     stop_periodic : float
         The candidate is periodic once a state repeats to this (max norm,
-        period at most 12); later steps are not checked.
+        period at most 12, or ``apply``); later steps are not checked.
+    apply : int
+        Inputs applied per solve, ``1 <= apply <= horizon`` (p-step MPC:
+        ``apply = p``; see the module docstring).
     executor : concurrent.futures.Executor, optional
         Runs the steps (default: a process pool over the cores; see
         :func:`~finite_empc.continuous.sweep.loop_sweep`).
@@ -234,8 +256,8 @@ def verify_closed_loop(model: ContinuousModel, x0, horizon: int, discount, input
         ``model`` not a ContinuousModel.
     ValueError
         ``inputs`` not of shape ``(T, m)`` with ``T >= 1`` finite values,
-        nonpositive tolerances, ``match > tie_distance``, bad limits, a model
-        without the structure.
+        nonpositive tolerances, ``match > tie_distance``, bad limits, ``apply``
+        not in ``1..horizon``, a model without the structure.
     InfeasibleError
         A candidate input whose next state cannot be kept in ``X`` (naming the step).
 
@@ -253,6 +275,9 @@ def verify_closed_loop(model: ContinuousModel, x0, horizon: int, discount, input
     check_model(model)
     require_structure(model)
     N = check_horizon(horizon)
+    p = check_horizon(apply, "apply")
+    if p > N:
+        raise ValueError(f"apply={apply}: expected at most horizon={N}")
     d = as_discount(discount)
     check_limits(time_limit, 0.0, 0.0)
     for name, v in (("match", match), ("tie_distance", tie_distance), ("tie_tolerance", tie_tolerance),
@@ -281,7 +306,7 @@ def verify_closed_loop(model: ContinuousModel, x0, horizon: int, discount, input
         applied.append(u2)
         states.append(x)
     X, Ua = np.array(states), np.array(applied)
-    cycle = _cycle(X, stop_periodic)
+    cycle = _cycle(X, stop_periodic, p)
     periodic_from, period = cycle if cycle is not None else (None, None)
     T = periodic_from if cycle is not None else len(Ua)
     if cycle is not None:  # the candidate's inputs from each step on, the cycle repeated (seeds)
@@ -291,10 +316,11 @@ def verify_closed_loop(model: ContinuousModel, x0, horizon: int, discount, input
     ext = np.array(ext)
     options = dict(time_limit=float(time_limit), tie_distance=float(tie_distance), tie_tolerance=float(tie_tolerance),
                    match=float(match))
-    work = [(model, t, X[t].copy(), Ua[t].copy(), ext[t:t + N].copy(), N, d, options) for t in range(T)]
+    block = (lambda t: Ua[t].copy()) if p == 1 else (lambda t: Ua[t:min(t + p, len(Ua))].copy())
+    work = [(model, t, X[t].copy(), block(t), ext[t:t + N].copy(), N, d, options) for t in range(0, T, p)]
     checks = tuple(run_tasks(_check_step, work, executor=executor, progress=progress))
     bad = next((s for s in checks if s.verdict != "agrees"), None)
     verdict = "confirmed" if bad is None else "refuted" if bad.verdict == "differs" else "undetermined"
     return LoopCheck(horizon=N, discount=d.name, states=X, inputs=Ua, steps=checks, periodic_from=periodic_from,
                      period=period, verdict=verdict, decided_at=None if bad is None else bad.step,
-                     projection=projection)
+                     projection=projection, apply=p)

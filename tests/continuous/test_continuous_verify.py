@@ -82,6 +82,8 @@ def test_candidate_inputs_are_projected_into_the_box(osc, threads):
     (dict(tie_tolerance=0), ValueError, "tie_tolerance=0"),
     (dict(time_limit=0), ValueError, "time_limit=0"),
     (dict(horizon=0), ValueError, "horizon"),
+    (dict(apply=0), ValueError, "apply"),
+    (dict(apply=4), ValueError, "apply=4: expected at most horizon=3"),
 ])
 def test_bad_input(osc, kwargs, exc, match):
     args = dict(x0="x0^1", horizon=3, discount="undiscounted", inputs=np.zeros((2, 2)))
@@ -112,3 +114,42 @@ def test_the_papers_fig_ss_loop_from_x0_2_at_short_horizons(osc, threads):
     s = nine.steps[2]
     plan = solve_ocp(osc, s.state, 9, "undiscounted", solver="global")  # independently: the optimum leaves the cycle
     assert plan.certified and np.abs(plan.inputs[0] - [-0.1, 0.1]).max() > 1e-3
+
+
+def test_a_p_step_loop_is_checked_per_solve_with_its_whole_block(osc, threads):
+    """p-step MPC (apply = 2, N = 5) solves at t = 0, 2, 4 and applies two inputs each time: the certified p-step loop is
+    confirmed block by block, and a change in the second input of a block is refuted at that block's solve."""
+    cl = closed_loop(osc, "x0^1", 5, "undiscounted", steps=6, apply=2, solver="global")
+    check = verify_closed_loop(osc, "x0^1", 5, "undiscounted", cl.inputs, apply=2, executor=threads)
+    assert check.apply == 2 and [s.step for s in check.steps] == [0, 2, 4]
+    assert check.verdict == "confirmed" and "solves of 2 inputs each" in check.summary()
+    for s in check.steps:
+        assert s.input.shape == (2, 2) and s.first_input.shape == (2, 2) and s.verdict == "agrees"
+        plan = solve_ocp(osc, s.state, 5, "undiscounted", solver="global")
+        assert np.abs(plan.inputs[:2] - s.input).max() <= 1e-6
+    u = cl.inputs.copy()
+    u[3] = -u[3]  # the second input of the block applied at t = 2
+    bad = verify_closed_loop(osc, "x0^1", 5, "undiscounted", u, apply=2, executor=threads)
+    assert bad.verdict == "refuted" and bad.decided_at == 2 and bad.steps[1].distance > 1e-3
+    one = verify_closed_loop(osc, "x0^1", 5, "undiscounted", u, executor=threads)  # as 1-step MPC: another loop
+    assert [s.step for s in one.steps][:2] == [0, 1] and one.apply == 1
+
+
+def test_a_free_last_input_of_the_block_leaves_p_step_mpc_undetermined(osc, threads):
+    """With apply = N the block's last input u(N-1) enters no stage cost (only x(N), which costs nothing): the p-step
+    MPC is set-valued, which only the block margin sees; the first-input check (apply = 1) of the same state decides."""
+    plan = solve_ocp(osc, "x0^1", 3, "undiscounted", solver="global")
+    block = verify_closed_loop(osc, "x0^1", 3, "undiscounted", plan.inputs, apply=3, executor=threads)
+    s = block.steps[0]
+    assert s.certified and not s.determined and block.verdict == "undetermined" and block.decided_at == 0
+    first = verify_closed_loop(osc, "x0^1", 3, "undiscounted", plan.inputs[:1], executor=threads)
+    assert first.steps[0].determined and first.verdict == "confirmed"
+
+
+def test_a_periodic_p_step_candidate_repeats_at_solve_times():
+    from finite_empc.continuous.verify import _cycle
+
+    X = np.array([[0.0], [1.0], [0.0], [1.0], [0.0]])  # period 2 at every time, but at the solve times of apply = 4?
+    assert _cycle(X, 1e-12) == (2, 2)
+    assert _cycle(X, 1e-12, 4) == (4, 4)  # x(4) = x(0): a period of one solve
+    assert _cycle(X, 1e-12, 3) is None  # x(3) != x(0)
