@@ -53,6 +53,13 @@ zero input, and (c) the certifier's plan when it is available. Reported:
     ``p``, without (``_relaxation.PHASE_FIX = False``, the search before the phase
     fix): value, verified bound, gap, nodes and time of each, and the ratios.
 
+(e) ``--horizons`` (default 50; the issue's target: one certified open loop at
+    ``N = 50`` within 10 s): from ``x0^1``, undiscounted and linearly
+    discounted, the certifier with a 10 s limit and with
+    ``--certifier-time-limit`` (value, verified bound, gap, nodes, time), next
+    to SCIP's default configuration on the same problem (its claim and the
+    simulated cost of its plan) and the local solver's value.
+
 SCIP's solutions meet its constraints only to its feasibility tolerance
 (1e-6), so its claimed values lie up to a few 1e-6 below the simulated cost
 of its own (clipped, polished) plans; disagreements are therefore counted at
@@ -60,7 +67,7 @@ two thresholds, 1e-6 (the issue's) and 1e-4 (different local optima).
 
 Usage: ``python benchmarks/bench_certify.py [--time-limit 10] [--instances 20]
 [--certifier-time-limit 60] [--no-certifier] [--epigraph single|per_stage|both] [--periods 7 9 11 13]
-[--periods-only]``.
+[--periods-only] [--horizons 50] [--horizons-only]``.
 """
 
 from __future__ import annotations
@@ -240,6 +247,33 @@ def periods(ps, time_limit):
         rel.PHASE_FIX = saved
 
 
+def horizons(Ns, time_limit, scip_limit):
+    """Part (e): certified open loops at long horizons from x0^1, 10 s and ``time_limit``, next to SCIP."""
+    m = oscillator_model()
+    x = m.initial_states["x0^1"]
+    print("\n(e) certified open loops from x0^1 at long horizons (target: N = 50 certified within 10 s)")
+    print(f"{'N':>3} {'discount':>12} {'limit':>6} {'value':>15} {'bound':>15} {'gap':>8} {'certified':>9} "
+          f"{'nodes':>7} {'s':>6}")
+    for N in Ns:
+        for disc in ("undiscounted", "linear"):
+            local = solve_ocp(m, x, N, disc).value
+            best = local
+            for limit in dict.fromkeys((10.0, float(time_limit))):
+                t = time.perf_counter()
+                plan = solve_ocp(m, x, N, disc, solver="global", time_limit=limit)
+                best = min(best, plan.value)
+                print(f"{N:3d} {disc:>12} {limit:6.0f} {plan.value:15.10f} {plan.bound:15.10f} {plan.gap:8.1e} "
+                      f"{str(plan.certified):>9} {plan.nodes:7d} {time.perf_counter() - t:6.1f}", flush=True)
+            r = scip_plan(m, x, N, weights(as_discount(disc), N), time_limit=scip_limit)
+            if math.isfinite(r.simulated_value):
+                best = min(best, r.simulated_value)
+            wrong = r.status == "optimal" and r.claimed_bound > best + TOL
+            print(f"    local (IPOPT) {local:.10f}; SCIP default: claimed {r.claimed_value:.10f}, bound "
+                  f"{r.claimed_bound:.10f}, {r.status}, {r.nodes} nodes, {r.time:.1f} s, simulated "
+                  f"{r.simulated_value:.10f}; best plan {best:.10f}; SCIP's claim was "
+                  f"{'WRONG' if wrong else 'not refuted'}", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--time-limit", type=float, default=10.0, help="SCIP's time limit per run (s)")
@@ -251,12 +285,18 @@ def main(argv=None):
     ap.add_argument("--periods", type=int, nargs="*", default=[7, 9, 11, 13],
                     help="part (d): certified l^p with and without the phase fix (none: skip)")
     ap.add_argument("--periods-only", action="store_true", help="run part (d) only")
+    ap.add_argument("--horizons", type=int, nargs="*", default=[50],
+                    help="part (e): certified open loops from x0^1 at these horizons (none: skip)")
+    ap.add_argument("--horizons-only", action="store_true", help="run part (e) only")
     args = ap.parse_args(argv)
     args.configs = configurations(args.epigraph)
     m = oscillator_model()
     start = time.perf_counter()
-    if args.periods_only:
-        periods(args.periods, args.certifier_time_limit)
+    if args.periods_only or args.horizons_only:
+        if args.periods_only:
+            periods(args.periods, args.certifier_time_limit)
+        if args.horizons_only:
+            horizons(args.horizons, args.certifier_time_limit, args.time_limit)
         print(f"\ntotal {time.perf_counter() - start:.1f} s")
         return
 
@@ -276,6 +316,8 @@ def main(argv=None):
         summary(rows, args.configs)
     if args.periods:
         periods(args.periods, args.certifier_time_limit)
+    if args.horizons:
+        horizons(args.horizons, args.certifier_time_limit, args.time_limit)
     print(f"\ntotal {time.perf_counter() - start:.1f} s")
 
 

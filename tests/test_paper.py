@@ -151,6 +151,7 @@ def test_certified_loops_report(tmp_path, monkeypatch):
         # N = 2, 3: the certified MPC stays at x0^1; undiscounted N = 4 leaves at once (near-ties only later)
         assert leaves == (None if N < 4 else 0) and (jav == pytest.approx(0.2047, abs=1e-4)) == (N < 4)
         assert all(t > 0 for t in undetermined)
+        assert r.determined_margin >= certified.TIE_TOLERANCE  # the steps without a near-tie, N = 4's too
     text = write_report(run, [study]).read_text()
     assert "Certified continuous closed loops" in text and "confirms the paper" in text
     assert "with `--certify-long` also linear N = 6 (900 s per search)" in text
@@ -159,6 +160,7 @@ def test_certified_loops_report(tmp_path, monkeypatch):
     rows = list(csv.DictReader(open(tmp_path / "tp_aap_certified.csv")))
     assert {(r["scheme"], r["N"], r["leaves_x0_at"]) for r in rows} >= {("undiscounted", "3", ""),
                                                                         ("undiscounted", "4", "0")}
+    assert all(float(r["least_determined_margin"]) >= certified.TIE_TOLERANCE for r in rows)
     check = study.ss_checks["x0^2"]
     assert check.verdict == "confirmed" and (check.periodic_from, check.period) == (6, 6)
     # with the grid study's refined loops (quick: LDE N = 15, 18, 24, p*-step 13, undiscounted 9, 27) the disputes

@@ -6,9 +6,10 @@ from finite_empc.paper.certified import CertifiedLoop, CertifiedStudy, loop_verd
 from finite_empc.paper.verdicts import disputed_section
 
 
-def _loop(jtr, undetermined=(), tree=None, certified=True, margin=2e-5):
+def _loop(jtr, undetermined=(), tree=None, certified=True, margin=2e-5, determined=None):
     tree = tree or (jtr, jtr, 0, True, (jtr,))
-    return CertifiedLoop(jtr, 1e-5, 5e-10, undetermined, certified, 10, 8, 1.0, tree, margin, 0)
+    return CertifiedLoop(jtr, 1e-5, 5e-10, undetermined, certified, 10, 8, 1.0, tree, margin, 0,
+                         determined_margin=margin if determined is None and not undetermined else determined)
 
 
 def _studies():
@@ -17,10 +18,11 @@ def _studies():
     certified = {
         ("linear", 2): _loop(5.6305),                                   # local right, paper wrong
         ("linear", 3): _loop(5.6305),                                   # no dispute: both agree
-        ("linear", 4): _loop(3.54, (5,), (3.538, 3.544, 12, True, (3.538, 3.541, 3.544))),  # tie tree, local inside
+        ("linear", 4): _loop(3.54, (5,), (3.538, 3.544, 12, True, (3.538, 3.541, 3.544)), margin=-1e-3,
+                             determined=3.2e-6),                        # tie tree, local inside
+        ("linear", 7): _loop(1.7, (9,), (1.7, 1.8, 4, False, (1.7, 1.8))),  # incomplete tie tree: undetermined
         ("linear", 5): _loop(2.0004),                                   # both within the paper's precision
         ("linear", 6): _loop(1.2),                                      # neither
-        ("linear", 7): _loop(1.7, (9,), (1.7, 1.8, 4, False, (1.7, 1.8))),  # incomplete tie tree: undetermined
         ("linear", 8): _loop(1.9, certified=False),                     # a step not certified
         ("undiscounted", 19): _loop(1.865173),                          # the paper right, local wrong
     }
@@ -43,7 +45,9 @@ def test_each_dispute_ends_with_what_the_certificate_confirms():
     rows = {(name.strip("| "), int(N)): r for (name, N), r in rows.items()}
     assert ("linear", 3) not in rows  # local and certified agree with the paper: no dispute
     assert rows[("linear", 2)].endswith("| the local loop: the paper's loop is not the MPC's |")
-    assert "[3.538000, 3.544000] (3 J^tr) (gap 5.0e-10, near-ties at 1 step)" in rows[("linear", 4)]
+    assert ("[3.538000, 3.544000] (3 J^tr) (gap 5.0e-10, near-ties at 1 step, elsewhere margin >= 3.2e-06)"
+            in rows[("linear", 4)])
+    assert "(gap 5.0e-10, near-ties at 1 step)" in rows[("linear", 7)]  # no other step: no margin
     assert "the local loop" in rows[("linear", 4)]
     assert rows[("linear", 5)].endswith("| the paper and the local loop |")
     assert rows[("linear", 6)].endswith("| neither: the paper's and the local loop are not the MPC's |")

@@ -111,6 +111,7 @@ class CertifiedLoop(NamedTuple):
     least_margin: float | None  # the least proven tie margin over the loop's steps
     leaves_at: int | None  # the step whose input leaves x0^1; None: stays there
     failure: str | None = None  # why the loop could not be certified (an exact infeasibility), else None
+    determined_margin: float | None = None  # the least proven tie margin over the steps without a near-tie
 
 
 def _task(task):
@@ -135,13 +136,15 @@ def _task(task):
     gaps = [b.worst_gap for b in tree if b.worst_gap is not None]
     values = tuple(sorted({round(b.transient_performance(PAPER_T0, PAPER_P_STAR), 12) for b in tree}))
     margins = [r.margin for r in cl.records if r.margin is not None]
+    determined = [r.margin for r in cl.records if r.margin is not None and r.determined]
     away = np.flatnonzero(np.abs(cl.states - model.initial_states["x0^1"]).max(axis=1) > 1e-9)
     leaves_at = int(away[0]) - 1 if len(away) else None  # the step whose input leaves x0^1; None: stays there
     return CertifiedLoop(cl.transient_performance(PAPER_T0, PAPER_P_STAR), jav, max(gaps) if gaps else None,
                          tuple(cl.undetermined), all(r.certified for b in tree for r in b.records), len(cl.records),
                          cl.periodic_from, time.perf_counter() - t,
                          (lo, hi, len(cl.branches), cl.tie_tree_complete, values),
-                         min(margins) if margins else None, leaves_at)
+                         min(margins) if margins else None, leaves_at,
+                         determined_margin=min(determined) if determined else None)
 
 
 def loop_verdict(r: CertifiedLoop, paper: float | None) -> tuple:
@@ -252,12 +255,12 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
     for (name, N), v in sorted(out.items()):
         rows.append((name, N, v.transient, tp[name].get(N), v.excess, aap[name].get(N), v.worst_gap,
                      " ".join(map(str, v.undetermined)), v.certified, v.solves, v.periodic_from, v.seconds, *v.tree[:4],
-                     " ".join(map(repr, v.tree[4])), v.least_margin, v.leaves_at))
+                     " ".join(map(repr, v.tree[4])), v.least_margin, v.leaves_at, v.determined_margin))
     run.write_csv("tp_aap_certified.csv", ["scheme", "N", "Jtr_certified", "Jtr_paper", "Jav_minus_lstar_certified",
                                            "Jav_paper", "worst_gap", "undetermined_steps", "all_certified", "solves",
                                            "periodic_from", "seconds", "Jtr_branches_min", "Jtr_branches_max",
                                            "tie_branches", "tie_tree_complete", "Jtr_tree_values", "least_margin",
-                                           "leaves_x0_at"],
+                                           "leaves_x0_at", "least_determined_margin"],
                   rows)
     return CertifiedStudy(l_star=orbit.l_star, l_star_bound=orbit.bound, elapsed=time.perf_counter() - t0,
                           ss_checks=checks, results=out, paper_tp=tp, paper_aap=aap)
