@@ -121,6 +121,22 @@ def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise(tmp_path):
         assert "steps: 4/4 steps" in text and "steps/s" in text and text.endswith("s left\n")
 
 
+def test_certified_tasks_split_the_30_minute_run_from_the_long_one():
+    """--certify: N = 2..14 and the claim's horizons; --certify-long adds the loops that move beyond N = 14 and the
+    long disputed ones, each loop once, the longest horizon first."""
+    from finite_empc.paper.certified import (LONG_HORIZONS, LONG_RUN_HORIZONS, MOVING_HORIZONS, certified_tasks)
+
+    schemes = {"linear": ("linear", 1), "pstep": ("undiscounted", 6), "undiscounted": ("undiscounted", 1)}
+    short, extra = certified_tasks(schemes, False)
+    assert extra == {} and {N for _, N in short if N > 14} == set(LONG_HORIZONS["undiscounted"])
+    assert ("pstep", 5) not in short and ("pstep", 6) in short and len(short) == len(set(short)) == 13 + 13 + 9 + 3
+    full, extra = certified_tasks(schemes, True)
+    assert set(full) == set(short) | {(k, N) for d in (MOVING_HORIZONS, LONG_RUN_HORIZONS) for k, Ns in d.items()
+                                      for N in Ns}
+    assert len(full) == len(set(full)) and [N for _, N in full] == sorted((N for _, N in full), reverse=True)
+    assert extra["undiscounted"] == tuple(sorted({*MOVING_HORIZONS["undiscounted"], *LONG_RUN_HORIZONS["undiscounted"]}))
+
+
 def test_certified_loops_report(tmp_path, monkeypatch):
     """``paper --certify``'s study on two short horizons: every step certified and determined, a verdict each."""
     pytest.importorskip("casadi")

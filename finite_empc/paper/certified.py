@@ -16,10 +16,11 @@ Beyond ``N = 14`` the study certifies undiscounted MPC at
 'Harmonic oscillator'): from ``x0^1`` undiscounted MPC "waits at ``x0^1``
 for all ``N >= 15`` with ``[N]_{p*} = 3``", Fig. 'ss' showing ``N = 27``.
 There one certified solve and its margin suffice when the optimum waits: the
-state stays ``x0^1``, the loop is periodic from step 1. Loops that move are
-certified beyond ``N = 14`` at :data:`MOVING_HORIZONS` (the time per loop
-grows about 1.4x per horizon; p*-step MPC needs only a few solves per loop).
-``--certify-long`` adds disputed loops that take longer (:data:`LONG_RUN_HORIZONS`).
+state stays ``x0^1``, the loop is periodic from step 1. ``--certify-long``
+also certifies loops that move beyond ``N = 14``, at :data:`MOVING_HORIZONS`
+(the time per loop grows about 1.4x per horizon; p*-step MPC needs only a few
+solves per loop), and the disputed loops that take longer
+(:data:`LONG_RUN_HORIZONS`).
 
 Fig. 'ss' from ``x0^2`` (:data:`SS_CHECKS`) is the paper's loop checked
 against the certified MPC (:func:`finite_empc.continuous.verify_closed_loop`):
@@ -46,7 +47,7 @@ if TYPE_CHECKING:
 
 __all__ = ["CERTIFY_HORIZONS", "CertifiedLoop", "LONG_HORIZONS", "LONG_RUN_HORIZONS", "PAPER_PRECISION",
            "MOVING_HORIZONS", "CERTIFY_STEPS", "SS_CHECKS", "TIE_DISTANCE", "TIE_TOLERANCE", "CertifiedStudy",
-           "certified_oscillator", "certified_section", "loop_verdict", "paper_loop_inputs"]
+           "certified_oscillator", "certified_section", "certified_tasks", "loop_verdict", "paper_loop_inputs"]
 
 #: Horizons of the certified loops (p*-step MPC from p* = 6 on).
 CERTIFY_HORIZONS = range(2, 15)
@@ -59,7 +60,9 @@ LONG_HORIZONS = {"undiscounted": (15, 21, 27)}
 #: (N = 20: not done after 9 min). Chosen to keep --certify under 30 min; undiscounted N = 19 is one where the
 #: refined local loop differed from the paper. Session 13: the p*-step margins cover the whole applied block (4 p*
 #: half-box searches per solve instead of 4): N = 15..21 in 30, 27, 23, 35, 39, 101, 175 s, all still determined;
-#: N = 21 left out for the time.
+#: N = 21 left out for the time. Session 14: with them the --certify run took 40 min 52 s (the loops 20.6 min, these
+#: 12 loops 1,187 of the loops' 2,421 CPU seconds), so they moved to --certify-long (every one confirms the paper and
+#: our refined local loop).
 MOVING_HORIZONS = {"linear": (15, 16), "pstep": tuple(range(15, 21)), "undiscounted": (16, 17, 19)}
 #: Disputed loops (the refined local J^tr off the paper's) too long for the 30 min of --certify, run with
 #: ``--certify-long`` (their searches get LONG_TIME_LIMIT). Measured (session 13, one core, beside other work):
@@ -208,6 +211,21 @@ def paper_loop_inputs(model, start: str) -> np.ndarray:
     return np.linalg.lstsq(s.B, rhs, rcond=None)[0].T
 
 
+def certified_tasks(schemes: dict, long: bool) -> tuple:
+    """``(tasks, extra)``: the ``(scheme, N)`` loops of the study, longest horizon first, and the horizons beyond
+    ``N = 14`` other than the claim's (``long``: ``--certify-long``, :data:`MOVING_HORIZONS` and
+    :data:`LONG_RUN_HORIZONS`; else none)."""
+    tasks = [(name, N) for name in schemes for N in CERTIFY_HORIZONS if N >= schemes[name][1]]
+    tasks += [(name, N) for name, Ns in LONG_HORIZONS.items() for N in Ns]
+    extra = {}
+    if long:
+        for name, Ns in (*MOVING_HORIZONS.items(), *LONG_RUN_HORIZONS.items()):
+            extra[name] = tuple(sorted({*extra.get(name, ()), *Ns}))
+    tasks += [(name, N) for name, Ns in extra.items() for N in Ns if (name, N) not in tasks]
+    tasks.sort(key=lambda t: -t[1])
+    return tasks, extra
+
+
 def certified_oscillator(run: Run) -> CertifiedStudy:
     """Certified loops of the three schemes from x0^1 (``tp_aap_certified.csv``)."""
     from ..continuous import optimal_periodic_orbit, oscillator_model
@@ -216,14 +234,7 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
     t0 = time.perf_counter()
     orbit = optimal_periodic_orbit(oscillator_model(), PAPER_P_STAR, solver="global", seeds=[OSCILLATOR_REFINED_ORBIT])
     schemes = {name: (disc, PAPER_P_STAR if apply == "p*" else apply) for name, disc, apply in PAPER_SCHEMES}
-    tasks = [(name, N) for name in schemes for N in CERTIFY_HORIZONS if N >= schemes[name][1]]
-    tasks += [(name, N) for name, Ns in LONG_HORIZONS.items() for N in Ns]
-    extra = {**MOVING_HORIZONS}
-    if run.settings.get("certify_long"):
-        for name, Ns in LONG_RUN_HORIZONS.items():
-            extra[name] = tuple(sorted({*extra.get(name, ()), *Ns}))
-    tasks += [(name, N) for name, Ns in extra.items() for N in Ns if (name, N) not in tasks]
-    tasks.sort(key=lambda t: -t[1])
+    tasks, extra = certified_tasks(schemes, bool(run.settings.get("certify_long")))
     jobs = run.workers(len(tasks))
     longer = ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in (*LONG_HORIZONS.items(), *extra.items()))
     run.say(f"certified closed loops: {len(tasks)} loops (N = {CERTIFY_HORIZONS.start}..{CERTIFY_HORIZONS.stop - 1}"
@@ -277,6 +288,8 @@ def certified_section(f: CertifiedStudy) -> tuple:
     lines, diffs = [], []
     long_run = {name: [N for N in Ns if (name, N) in f.results] for name, Ns in LONG_RUN_HORIZONS.items()}
     long_run = {name: Ns for name, Ns in long_run.items() if Ns}
+    moving = {name: [N for N in Ns if (name, N) in f.results] for name, Ns in MOVING_HORIZONS.items()}
+    moving = {name: Ns for name, Ns in moving.items() if Ns}
     for (name, N), v in sorted(f.results.items()):
         ptr, pav = f.paper_tp[name].get(N), f.paper_aap[name].get(N)
         kind, verdict = loop_verdict(v, ptr)
@@ -337,8 +350,9 @@ def certified_section(f: CertifiedStudy) -> tuple:
         f"any, are not searched for); J^tr agrees with the paper when within {PAPER_PRECISION:g} "
         f"relative, its printed precision). Beyond N = {CERTIFY_HORIZONS.stop - 1}: the paper's claim (i), "
         + ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in LONG_HORIZONS.items())
-        + f" (the searches get {LONG_TIME_LIMIT:.0f} s instead of {TIME_LIMIT:.0f} s), and loops that move, "
-        + ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in MOVING_HORIZONS.items())
+        + f" (the searches get {LONG_TIME_LIMIT:.0f} s instead of {TIME_LIMIT:.0f} s)"
+        + ("" if not moving else "; with `--certify-long`, loops that move, " + ", ".join(
+            f"{name} N = {spans(Ns)}" for name, Ns in moving.items()))
         + ("" if not long_run else "; with `--certify-long` also " + ", ".join(
             f"{name} N = {spans(Ns)}" for name, Ns in long_run.items()) + f" ({LONG_TIME_LIMIT:.0f} s per search)")
         + f". {CERTIFY_STEPS} steps from x0^1 "

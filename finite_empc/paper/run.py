@@ -186,13 +186,17 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         Also run the certified continuous closed loops of Figs. 'aap' and
         'tp' (:mod:`finite_empc.paper.certified`: N = 2..14 of the three
         schemes, undiscounted N = 15, 21, 27 for the paper's claim that MPC
-        waits at ``x0^1``, loops that move beyond N = 14), the paper's Fig.
-        'ss' loop from ``x0^2`` checked against the certified MPC, the
-        certified ``l^p`` (:data:`CERTIFY_PERIODS`) and the certified discount
-        loops (measured in session 12: 28 min 38 s on 2 cores; the p*-step
-        margins over the whole applied block, session 13, add about 2 min).
+        waits at ``x0^1``), the paper's Fig. 'ss' loop from ``x0^2`` checked
+        against the certified MPC, the certified ``l^p``
+        (:data:`CERTIFY_PERIODS`) and the certified discount loops (measured
+        in session 14, with the loops that move beyond N = 14 and the p*-step
+        margins over the whole applied block: 40 min 52 s on 2 cores; those
+        loops took 1,187 of the loops' 2,421 CPU seconds and have moved to
+        ``certify_long``).
     certify_long : bool
-        With ``certify``: also the disputed loops that take longer
+        With ``certify``: also the loops that move beyond N = 14
+        (:data:`finite_empc.paper.certified.MOVING_HORIZONS`) and the disputed
+        loops that take longer
         (:data:`finite_empc.paper.certified.LONG_RUN_HORIZONS`; undiscounted
         N = 20 and 23 took 766 s and 1137 s on one core).
 
