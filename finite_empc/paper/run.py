@@ -192,7 +192,7 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         in session 14, with the loops that move beyond N = 14 and the p*-step
         margins over the whole applied block: 40 min 52 s on 2 cores; those
         loops took 1,187 of the loops' 2,421 CPU seconds and have moved to
-        ``certify_long``).
+        ``certify_long``; without them: 30 min 1 s).
     certify_long : bool
         With ``certify``: also the loops that move beyond N = 14
         (:data:`finite_empc.paper.certified.MOVING_HORIZONS`) and the disputed
