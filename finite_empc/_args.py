@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import numbers
 
-__all__ = ["check_int", "check_horizon", "check_count", "check_choice", "check_positive", "check_horizons",
+__all__ = ["check_int", "check_bool", "check_horizon", "check_count", "check_choice", "check_positive", "check_horizons",
            "resolve_l_star", "storage_values", "TIES"]
 
 #: The values of every "first optimal choice or all of them" switch (``ties=``).
@@ -29,6 +29,15 @@ def check_int(value, what: str, lo: int | None = None, error=ValueError) -> int:
     if lo is not None and value < lo:
         raise error(f"{what}={value!r}: expected {expected}")
     return int(value)
+
+
+def check_bool(value, what: str, allow_none: bool = False, error=ValueError):
+    """``value`` if it is True or False (or None with ``allow_none``), else ``error``; ints are refused."""
+    if value is None and allow_none:
+        return value
+    if not isinstance(value, bool):
+        raise error(f"{what}={value!r}: expected True or False" + (" or None" if allow_none else ""))
+    return value
 
 
 def check_horizon(value, what: str = "horizon") -> int:

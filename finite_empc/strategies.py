@@ -49,7 +49,7 @@ from hypothesis import assume
 from hypothesis import strategies as st
 from hypothesis.errors import InvalidArgument
 
-from ._args import check_int
+from ._args import check_bool, check_int
 from .dp import solve
 from .system import FiniteSystem
 
@@ -64,16 +64,9 @@ def _check_int(value, name, lo=None):
 
 
 def _check_bool(value, name, allow_none=False):
-    if value is None and allow_none:
-        return value
-    if not isinstance(value, bool):
-        raise InvalidArgument(f"{name}={value!r}: expected True or False" + (" or None" if allow_none else ""))
-    return value
+    return check_bool(value, name, allow_none, error=InvalidArgument)
 
 
-# ---------------------------------------------------------------------------------------------
-# finite_systems
-# ---------------------------------------------------------------------------------------------
 def finite_systems(*, min_states: int = 1, max_states: int = 5, min_out_degree: int | None = None,
                    max_out_degree: int = 3, exact: bool | None = True, costs=None, min_cost=0, max_cost=10,
                    max_denominator: int = 1, dead_ends: bool = False, parallel: bool = True,
@@ -213,9 +206,6 @@ def _finite_systems(draw, min_states, max_states, min_out_degree, max_out_degree
     return FiniteSystem.from_transitions(transitions, states=list(range(n)), exact=exact)
 
 
-# ---------------------------------------------------------------------------------------------
-# dissipative_systems
-# ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PlantedOrbit:
     """The orbit planted by :func:`dissipative_systems` (Definition 'Optimal periodic orbit').

@@ -39,6 +39,13 @@ SEED_TIE = 1e-10
 _FLOAT = Arithmetic(exact=False)
 
 
+def _check_gridded(system):
+    """The ``system`` argument of the refinements: a GriddedSystem, else TypeError."""
+    if not isinstance(system, GriddedSystem):
+        raise TypeError(f"system: expected a GriddedSystem (from finite_empc.grid or finite_empc.models), "
+                        f"got {type(system).__name__}")
+
+
 def _minimize():
     try:
         from scipy.optimize import minimize

@@ -39,6 +39,7 @@ from ._nlp import (
     solve_local,
     weights,
 )
+from ._cycles import repeat
 from ._seeds import GridSeeds, check_grid, grid_seeds, needed_horizon
 from .certify import first_input_margin, solve_global
 from .model import ContinuousModel
@@ -72,15 +73,6 @@ def _solve(model, x, N, d, w, entries, solver, tol, max_iter, time_limit, check_
     plan = LocalSolution(value=value, states=states, inputs=inputs, violation=0.0, projection=projection,
                          status="certified" if certified else "not certified", seed=-1, solved=found.nodes)
     return plan, extra
-
-
-def _cycle(states, apply, tol):
-    """``(t, q)`` if ``x(t)`` (the last state, a solve time) equals ``x(t - q)`` to ``tol`` for a ``q <= 12``."""
-    t = len(states) - 1
-    for q in range(apply, min(12, t) + 1, apply):
-        if np.abs(states[-1] - states[-1 - q]).max() <= tol:
-            return t, q
-    return None
 
 
 def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", steps: int = 60, *, apply: int = 1,
@@ -267,9 +259,9 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
         records.append(StepRecord(step=t, state=start, value=plan.value, status=plan.status, seed=label,
                                   candidates=plan.solved, projection=applied, **extra))
         prev = plan
-        cycle = _cycle(states, apply, stop_periodic) if stop_periodic is not None else None
-        if cycle is not None:
-            periodic_from, q = cycle
+        q = repeat(states, len(states) - 1, stop_periodic, apply) if stop_periodic is not None else None
+        if q is not None:  # x(t), the last state and a solve time, repeats x(t - q)
+            periodic_from = len(states) - 1
             while len(inputs) < steps:  # the MPC map is a function of the state: the cycle repeats
                 inputs.append(inputs[-q])
                 states.append(states[-q])

@@ -47,6 +47,7 @@ from ._slsqp import (
     SEED_TIE,
     VIOLATION_LIMIT,
     _box_violation,
+    _check_gridded,
     _ContinuousOCP,
     _cycle_from,
     _lowest,
@@ -62,13 +63,6 @@ __all__ = ["Refinement", "refine_orbit", "axis_points", "RefinedOpenLoop", "refi
            "refine_closed_loop", "FD_STEP", "SEED_TIE", "VIOLATION_LIMIT"]
 
 
-def _check_gridded(system):
-    if not isinstance(system, GriddedSystem):
-        raise TypeError(f"system: expected a GriddedSystem (from finite_empc.grid or finite_empc.models), "
-                        f"got {type(system).__name__}")
-
-
-# ------------------------------------------------------------------ orbits
 @dataclass(frozen=True)
 class Refinement:
     """A locally refined periodic orbit of the continuous system; see :func:`refine_orbit`.
@@ -159,7 +153,6 @@ def axis_points(refinement: Refinement) -> tuple:
     return tuple(np.unique(x[:, j]) for j in range(x.shape[1]))
 
 
-# ------------------------------------------------------------------ closed loops
 @dataclass(frozen=True)
 class RefinedClosedLoop:
     """An MPC closed loop of the continuous system; see :func:`refine_closed_loop`.

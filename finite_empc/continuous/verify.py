@@ -53,6 +53,7 @@ import numpy as np
 from .._args import check_horizon
 from ..discount import as_discount
 from ..errors import InfeasibleError
+from ._cycles import repeat
 from ._executor import run_tasks
 from ._nlp import check_model, default_seed, initial_state
 from .certify import DEFAULT_TIME_LIMIT, check_limits, first_input_margin, solve_global
@@ -178,9 +179,9 @@ def _cycle(states, tol, apply=1):
     """The first ``(t, q)`` with ``x(t) = x(t - q)`` to ``tol``, ``t`` and ``q`` multiples of ``apply`` (the solve
     times of p-step MPC), ``q <= max(12, apply)``; None if none."""
     for t in range(apply, len(states), apply):
-        for q in range(apply, min(max(12, apply), t) + 1, apply):
-            if np.abs(states[t] - states[t - q]).max() <= tol:
-                return t, q
+        q = repeat(states, t, tol, apply, longest=max(12, apply))
+        if q is not None:
+            return t, q
     return None
 
 
@@ -316,8 +317,9 @@ def verify_closed_loop(model: ContinuousModel, x0, horizon: int, discount, input
     ext = np.array(ext)
     options = dict(time_limit=float(time_limit), tie_distance=float(tie_distance), tie_tolerance=float(tie_tolerance),
                    match=float(match))
-    block = (lambda t: Ua[t].copy()) if p == 1 else (lambda t: Ua[t:min(t + p, len(Ua))].copy())
-    work = [(model, t, X[t].copy(), block(t), ext[t:t + N].copy(), N, d, options) for t in range(0, T, p)]
+    # the input a step applies: u(t), or for p-step MPC the block u(t..t+p-1) (shorter where the inputs end)
+    work = [(model, t, X[t].copy(), (Ua[t] if p == 1 else Ua[t:t + p]).copy(), ext[t:t + N].copy(), N, d, options)
+            for t in range(0, T, p)]
     checks = tuple(run_tasks(_check_step, work, executor=executor, progress=progress))
     bad = next((s for s in checks if s.verdict != "agrees"), None)
     verdict = "confirmed" if bad is None else "refuted" if bad.verdict == "differs" else "undetermined"

@@ -64,13 +64,12 @@ def disputed_section(oscillator: OscillatorStudy, certified: CertifiedStudy) -> 
             lo, hi, _, complete, values = loop.tree
             value = (f"[{lo:.6f}, {hi:.6f}] ({len(values)} J^tr)" if loop.undetermined and complete
                      else f"{loop.transient:.6f}")
-            # the least margin of a loop with near-ties is that of a search stopped at a near-tie: not informative;
-            # the least margin of its other steps is
-            other = loop.determined_margin
-            margin = (f"near-ties at {len(loop.undetermined)} step{'s' if len(loop.undetermined) > 1 else ''}"
-                      + ("" if other is None else f", elsewhere margin >= {other:.1e}")
-                      if loop.undetermined else "margin -" if loop.least_margin is None else
-                      f"margin {loop.least_margin:.1e}")
+            if loop.undetermined:  # its least margin is that of a search stopped at a near-tie: that of the others
+                k, other = len(loop.undetermined), loop.determined_margin
+                margin = (f"near-ties at {k} step{'s' if k > 1 else ''}"
+                          + ("" if other is None else f", elsewhere margin >= {other:.1e}"))
+            else:
+                margin = "margin -" if loop.least_margin is None else f"margin {loop.least_margin:.1e}"
             gap = "-" if loop.worst_gap is None else f"{loop.worst_gap:.1e}"
             cert = f"{value} (gap {gap}, {margin})"
         grid = oscillator.transient.get((name, N))
