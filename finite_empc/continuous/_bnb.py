@@ -26,7 +26,7 @@ import numpy as np
 
 from ._cuts import CutSet, convex_start
 from ._relaxation import Relaxation
-from .certificate import Certificate, Leaf, Split, check_certificate, reach_hull
+from .certificate import Certificate, Leaf, Split, leaf_bounds, reach_hull
 
 __all__ = ["Search", "search"]
 
@@ -55,6 +55,7 @@ class Search(NamedTuple):
     found_by: str
     elapsed: float
     complete: bool
+    leaf_bounds: dict | None = None  # the check's bound per leaf (a later warm search takes over those it keeps)
 
 
 def _leaf(P, cuts, lam, nu, bound):
@@ -143,6 +144,30 @@ def _root(P):
     return lo, hi
 
 
+def _warm_leaves(warm, P, weights, root_lo, root_hi):
+    """The leaves of ``warm``'s tree as ``(index, leaf, lo, hi)`` (their intervals), or None if ``warm`` is not a tree
+    of this problem (another root, a lap). A leaf proves its bound for any sub-box of the first input as well: the
+    duals stay valid and the input terms ``min(r lo_u, r hi_u)`` only grow on a smaller box."""
+    if warm.periodic or P.periodic or warm.first_lo is not None or warm.root_lo != root_lo \
+            or warm.root_hi != root_hi or tuple(warm.weights) != weights or not np.array_equal(warm.x0, P.x0) \
+            or not np.array_equal(warm.A, P.s.A) or not np.array_equal(warm.B, P.s.B):
+        return None
+    out, stack = [], [(0, np.array(root_lo), np.array(root_hi))]
+    ks = {int(k): t for t, k in enumerate(P.ks)}
+    while stack:
+        i, lo, hi = stack.pop()
+        node = warm.nodes[i]
+        if isinstance(node, Split):
+            t = ks[node.k]
+            left_hi, right_lo = hi.copy(), lo.copy()
+            left_hi[t] = right_lo[t] = node.point
+            stack.append((node.left, lo, left_hi))
+            stack.append((node.right, right_lo, hi))
+        else:
+            out.append((i, node, lo, hi))
+    return out
+
+
 def _split_point(P, t, l, h, at, best_x, tol):
     """Where to cut ``[l, h]`` of ``x_j(t + 1)``: around the best plan's value if it lies inside, else at the LP point.
 
@@ -167,7 +192,7 @@ def _split_point(P, t, l, h, at, best_x, tol):
 
 
 def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel, time_limit, max_nodes,
-           first=None, cutoff=math.inf, stop_below=-math.inf, periodic=False) -> Search:
+           first=None, cutoff=math.inf, stop_below=-math.inf, periodic=False, warm=None) -> Search:
     """Branch and bound; ``incumbents`` is a list of ``(inputs, found_by)``; ``polish(inputs)`` a local solve.
 
     ``first``: ``(lo, hi)``, a sub-box of ``U`` for the first input (plans outside it do not count).
@@ -175,6 +200,10 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
     bound ``>= cutoff`` only, e.g. a tie margin). ``stop_below``: stop as soon as a plan this good is found.
     ``periodic``: the problem of one lap of a ``len(w)``-periodic orbit (``x0`` unused; plans are laps
     ``(states, inputs)``, weights ``1/p``).
+    ``warm``: a :class:`Search` (or a ``Plan`` with its certificate) of the same problem without ``first``
+    (:func:`_warm_leaves`; anything else is ignored): its tree is reused,
+    only the leaves that this search cannot close by their bound are solved again (and branched), and the check
+    takes over the proven bounds of the leaves kept (:func:`~finite_empc.continuous.certificate.leaf_bounds`).
     """
     t_start = time.perf_counter()
     s = model.structure
@@ -219,13 +248,22 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
     else:
         lo, hi = _root(P)
     root_lo, root_hi = tuple(float(v) for v in lo), tuple(float(v) for v in hi)
-    value, leaf, xj, gaps, u, k = _node(P, lo, hi, None)
-    lp += k
-    nodes.append(leaf)
-    if u is not None:
-        offer(u, "LP relaxation")
-    heap = [] if u is None and not math.isfinite(min(best_value, cutoff)) else [(value, 0, 0, lo, hi, xj, gaps)]
-    count, complete = 1, True
+    weights_exact = tuple(Fraction(v) for v in weights_exact)
+    warm_leaves = _warm_leaves(warm.certificate, P, weights_exact, root_lo, root_hi) if warm is not None else None
+    if warm_leaves is not None:  # the tree of the unrestricted search; its leaves are solved again when popped
+        nodes = list(warm.certificate.nodes)
+        heap = [(leaf.bound, -1 - i, i, a, b, None, None) for i, leaf, a, b in warm_leaves]
+        heapq.heapify(heap)
+        count = 0
+    else:
+        value, leaf, xj, gaps, u, k = _node(P, lo, hi, None)
+        lp += k
+        nodes.append(leaf)
+        if u is not None:
+            offer(u, "LP relaxation")
+        heap = [] if u is None and not math.isfinite(min(best_value, cutoff)) else [(value, 0, 0, lo, hi, xj, gaps)]
+        count = 1
+    complete = True
     while heap:
         value, _, i, lo_i, hi_i, xj, gaps = heapq.heappop(heap)
         if closed(value):
@@ -233,6 +271,17 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
         if count >= max_nodes or time.perf_counter() - t_start > time_limit or best_value <= stop_below:
             complete = False
             break
+        if xj is None:  # a leaf of the warm tree: its own LP with this search's first input box, then as any node
+            old = nodes[i]
+            v, leaf, cx, cg, cu, k = _node(P, lo_i, hi_i, getattr(old, "_all", None), getattr(old, "_basis", None))
+            lp += k
+            nodes[i] = leaf
+            count += 1
+            if cu is not None:
+                offer(cu, "LP relaxation")
+            if cu is not None or math.isfinite(min(best_value, cutoff)):
+                heapq.heappush(heap, (v, count, i, lo_i, hi_i, cx, cg))
+            continue
         width = hi_i - lo_i
         score = np.where(width > 1e-13, gaps, -np.inf)
         t = int(np.argmax(score))
@@ -256,14 +305,16 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
             if cu is not None or math.isfinite(min(best_value, cutoff)):  # infeasible nodes: split only below a plan
                 heapq.heappush(heap, (v, count, len(nodes) - 1, clo, chi, cx, cg))
         nodes[i] = Split(k=int(P.ks[t]), point=point, left=kids[0], right=kids[1])
-    weights_exact = tuple(Fraction(v) for v in weights_exact)
     draft = Certificate(A=s.A, B=s.B, coordinate=s.coordinate, scale=s.scale, state_lo=model.state_lo,
                         state_hi=model.state_hi, input_lo=model.input_lo, input_hi=model.input_hi, x0=P.x0,
                         weights=weights_exact, root_lo=root_lo, root_hi=root_hi, nodes=tuple(nodes), periodic=periodic,
                         phase_fixed=periodic and P.phase_rows > 0, bound=-math.inf,
                         first_lo=None if first is None else P.first[0], first_hi=None if first is None else P.first[1])
-    proven = check_certificate(draft)
+    if warm_leaves is not None:
+        proven, bounds = leaf_bounds(draft, warm.certificate, getattr(warm, "leaf_bounds", None))
+    else:
+        proven, bounds = leaf_bounds(draft)
     low = float(proven)
     cert = Certificate(**{**draft.__dict__, "bound": math.nextafter(low, -math.inf) if Fraction(low) > proven else low})
     return Search(inputs=best_u, value=best_value, bound=proven, certificate=cert, nodes=count, lp_solves=lp,
-                  found_by=found_by, elapsed=time.perf_counter() - t_start, complete=complete)
+                  found_by=found_by, elapsed=time.perf_counter() - t_start, complete=complete, leaf_bounds=bounds)

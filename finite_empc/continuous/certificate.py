@@ -372,6 +372,50 @@ def check_certificate(cert: Certificate) -> Fraction:
         weights, phase multipliers without ``phase_fixed`` (or ``phase_fixed``
         without ``periodic``), or a proven bound below the claimed ``cert.bound``.
     """
+    return _fraction(_check(cert)[0])
+
+
+def leaf_bounds(cert: Certificate, warm: Certificate | None = None, warm_bounds: dict | None = None) -> tuple:
+    """``(proven bound, per-leaf bounds)`` of ``cert``, as :func:`check_certificate` proves them (private to the search).
+
+    ``warm_bounds`` (``{index: (leaf, intervals, bound)}`` from this function on ``warm``) lets a leaf be taken
+    over unchecked where ``cert`` holds the very same leaf object on the same intervals, ``cert`` has the data of
+    ``warm`` and its first-input box lies inside ``warm``'s: such a leaf's bound, proven over the larger box, holds
+    on the smaller one (the search of a tie margin reuses the tree of the optimum; its new leaves are all checked).
+    """
+    reuse = None
+    if warm is not None and warm_bounds is not None and _same_problem(cert, warm) and _first_inside(cert, warm):
+        reuse = warm_bounds
+    best, bounds = _check(cert, reuse)
+    return _fraction(best), bounds
+
+
+def _same_problem(a: Certificate, b: Certificate) -> bool:
+    arrays = ("A", "B", "state_lo", "state_hi", "input_lo", "input_hi", "x0")
+    return (all(np.array_equal(getattr(a, f), getattr(b, f)) for f in arrays) and a.coordinate == b.coordinate
+            and a.scale == b.scale and tuple(a.weights) == tuple(b.weights) and a.root_lo == b.root_lo
+            and a.root_hi == b.root_hi and a.periodic == b.periodic and a.phase_fixed == b.phase_fixed)
+
+
+def _first_inside(a: Certificate, b: Certificate) -> bool:
+    """Whether ``a``'s first-input box lies inside ``b``'s (None: ``U``)."""
+    if b.first_lo is None:
+        return True
+    if a.first_lo is None:
+        return False
+    alo, ahi, blo, bhi = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (a.first_lo, a.first_hi, b.first_lo,
+                                                                              b.first_hi))
+    K = max(len(alo), len(blo))
+    m = alo.shape[1]
+
+    def pad(v, fill):
+        return np.vstack([v, np.tile(fill, (K - len(v), 1))]) if len(v) < K else v
+    return bool(np.all(pad(alo, a.input_lo.reshape(1, m)) >= pad(blo, b.input_lo.reshape(1, m)))
+                and np.all(pad(ahi, a.input_hi.reshape(1, m)) <= pad(bhi, b.input_hi.reshape(1, m))))
+
+
+def _check(cert: Certificate, reuse=None) -> tuple:
+    """``(least leaf bound, {leaf index: (leaf, intervals, bound)})``; see :func:`check_certificate`."""
     if not isinstance(cert, Certificate):
         raise TypeError(f"cert: expected a Certificate, got {type(cert).__name__}")
     N, j = cert.horizon, cert.coordinate
@@ -414,7 +458,7 @@ def check_certificate(cert: Certificate) -> Fraction:
         const = weights[0] * Fraction(float(cert.scale)) * x0[j] ** 3
     if not cert.nodes:
         raise CertificateError("nodes: empty tree")
-    best, seen, stack = None, set(), [(0, lo, hi)]
+    best, seen, stack, bounds = None, set(), [(0, lo, hi)], {}
     while stack:
         i, lo_i, hi_i = stack.pop()
         if not (isinstance(i, (int, np.integer)) and 0 <= i < len(cert.nodes)) or i in seen:
@@ -434,11 +478,17 @@ def check_certificate(cert: Certificate) -> Fraction:
             stack.append((node.left, lo_i, {**hi_i, k: s}))
             stack.append((node.right, {**lo_i, k: s}, hi_i))
         elif isinstance(node, Leaf):
-            b = _leaf_bound(cert, A, B, Ax0, const, lo_i, hi_i, node, where)
+            key = (tuple(lo_i[k] for k in terms), tuple(hi_i[k] for k in terms))
+            old = reuse.get(i) if reuse is not None else None
+            if old is not None and old[0] is node and old[1] == key:
+                b = old[2]
+            else:
+                b = _leaf_bound(cert, A, B, Ax0, const, lo_i, hi_i, node, where)
+            bounds[i] = (node, key, b)
             best = b if best is None else min(best, b)
         else:
             raise CertificateError(f"{where}: expected a Split or a Leaf, got {type(node).__name__}")
     claimed = float(cert.bound)
     if math.isnan(claimed) or (claimed != -math.inf and best < Fraction(claimed)):
         raise CertificateError(f"the leaves prove {float(best)!r}, less than the claimed bound {cert.bound!r}")
-    return _fraction(best)
+    return best, bounds

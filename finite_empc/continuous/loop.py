@@ -66,7 +66,7 @@ def _solve(model, x, N, d, w, entries, solver, tol, max_iter, time_limit, check_
     extra = {"gap": gap, "certified": certified, "seed": found.found_by}
     if check_ties:
         tm = first_input_margin(model, x, N, d, inputs[0] if apply == 1 else inputs[:apply], tie_distance,
-                                tie_tolerance=tie_tolerance, value=value, time_limit=time_limit)
+                                tie_tolerance=tie_tolerance, value=value, time_limit=time_limit, warm=found)
         extra.update(margin=tm.margin, determined=tm.certified)
         if tm.alternative is not None:
             extra["alternative"] = tm.alternative

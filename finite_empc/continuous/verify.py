@@ -193,7 +193,7 @@ def _check_step(args) -> StepCheck:
         model, x, N, d, entries, tol=1e-12, max_iter=3000, time_limit=options["time_limit"])
     first = inputs[0] if u.ndim == 1 else inputs[:len(u)]  # a block of p-step MPC: its first K inputs
     tm = first_input_margin(model, x, N, d, first, options["tie_distance"], tie_tolerance=options["tie_tolerance"],
-                            value=value, time_limit=options["time_limit"])
+                            value=value, time_limit=options["time_limit"], warm=found)
     distance = float(np.abs(first - u).max())
     if certified and tm.certified and distance <= options["match"]:
         verdict = "agrees"

@@ -512,19 +512,72 @@ def test_a_proof_just_above_the_tolerance_is_searched_again(osc, monkeypatch):
     import finite_empc.continuous._bnb as bnb
 
     calls = []
-    real = bnb.check_certificate
+    real = bnb.leaf_bounds
 
     def weak(always):
-        def check(cert):
+        def check(cert, *warm):
             calls.append(1)
-            proven = real(cert)
-            return proven - Fraction(3, 10 ** 9) if always or len(calls) == 1 else proven
+            proven, bounds = real(cert, *warm)
+            return (proven - Fraction(3, 10 ** 9) if always or len(calls) == 1 else proven), bounds
         return check
 
-    monkeypatch.setattr(bnb, "check_certificate", weak(False))
+    monkeypatch.setattr(bnb, "leaf_bounds", weak(False))
     plan = solve_ocp(osc, "x0^1", 4, "linear", solver="global")
     assert len(calls) == 2 and plan.certified and plan.gap <= 1e-9
     calls.clear()
-    monkeypatch.setattr(bnb, "check_certificate", weak(True))
+    monkeypatch.setattr(bnb, "leaf_bounds", weak(True))
     plan = solve_ocp(osc, "x0^1", 4, "linear", solver="global")
     assert len(calls) == 2 and not plan.certified and 3e-9 <= plan.gap < 4e-9
+
+
+def test_a_warm_margin_search_reuses_the_optimum_tree_and_proves_the_same(osc):
+    """A tie-margin search warm-started from the optimum's tree (``warm``) solves only the leaves below its cutoff
+    again; its certificate, checked from scratch, proves at least what it claims, and it decides the step as the
+    cold search does: determined at N = 9 (waiting at x0^1), a near-tie on the planted tie."""
+    from finite_empc.continuous.certify import first_input_margin
+
+    plan = solve_ocp(osc, "x0^1", 9, "undiscounted", solver="global")
+    cold = first_input_margin(osc, "x0^1", 9, "undiscounted", plan.inputs[0], 1e-3, value=plan.value)
+    warm = first_input_margin(osc, "x0^1", 9, "undiscounted", plan.inputs[0], 1e-3, value=plan.value, warm=plan)
+    assert cold.certified and warm.certified and not warm.tie
+    assert 2e-6 - 1e-12 <= warm.margin <= cold.margin and warm.nodes < cold.nodes / 5
+    m = _tie_model()
+    tied = solve_ocp(m, [0.4, 0.3], 2, "undiscounted", solver="global")
+    tie = first_input_margin(m, [0.4, 0.3], 2, "undiscounted", tied.inputs[0], 1e-3, value=tied.value, warm=tied)
+    assert tie.tie and not tie.certified and tie.margin <= 1e-9
+
+
+def test_a_warm_search_certificate_holds_on_its_own_and_reuse_is_refused_where_unsound(osc):
+    from dataclasses import replace
+
+    from finite_empc.continuous._bnb import search
+    from finite_empc.continuous.certificate import CertificateError, check_certificate, leaf_bounds
+    from finite_empc.continuous.certify import solve_global
+    from finite_empc.continuous._nlp import default_seed
+    from finite_empc.discount import as_discount
+
+    d, x0, N = as_discount("undiscounted"), osc.initial_states["x0^1"], 8
+    entries = [("default", s, True) for s in default_seed(osc, N)]
+    opt = solve_global(osc, x0, N, d, entries, tol=1e-12, max_iter=3000)
+    found, value = opt[7], opt[2]
+    w = np.ones(N)
+    lo, hi = osc.input_lo.copy(), osc.input_hi.copy()
+    lo[0] = opt[0][0][0] + 1e-3
+    kw = dict(incumbents=[], polish=None, tol_abs=1e-9, tol_rel=1e-9, time_limit=60, max_nodes=10_000,
+              first=(lo, hi), cutoff=value + 2e-6, stop_below=value + 1e-6)
+    warm = search(osc, x0, w, tuple(w), warm=found, **kw)
+    cold = search(osc, x0, w, tuple(w), **kw)
+    assert warm.complete and cold.complete and warm.nodes < cold.nodes
+    assert check_certificate(warm.certificate) >= warm.bound >= Fraction(value) + Fraction(2, 10 ** 6) - Fraction(1, 10**12)
+    # the same leaves on the unrestricted problem are not taken over for a certificate whose first box is larger
+    both = leaf_bounds(found.certificate, warm.certificate, warm.leaf_bounds)
+    assert both[0] == check_certificate(found.certificate)
+    # a leaf replaced (tampered) is checked again, not taken over
+    old = found.certificate.nodes
+    i = next(i for i, n in enumerate(warm.certificate.nodes) if isinstance(n, Leaf) and n is old[i])  # taken over
+    leaf = warm.certificate.nodes[i]
+    nodes = list(warm.certificate.nodes)
+    nodes[i] = replace(leaf, lam=np.asarray(leaf.lam) * 3 + 1)
+    bad = replace(warm.certificate, nodes=tuple(nodes))
+    with pytest.raises(CertificateError, match="claimed bound"):
+        leaf_bounds(bad, found.certificate, found.leaf_bounds)

@@ -46,7 +46,8 @@ def test_a_periodic_candidate_is_checked_up_to_its_cycle_with_the_default_pool(o
     cl = closed_loop(osc, "x0^1", 9, "undiscounted", steps=4, solver="global")  # N = 9 waits at x0^1
     check = verify_closed_loop(osc, "x0^1", 9, "undiscounted", cl.inputs)
     assert (check.periodic_from, check.period) == (1, 1) and len(check.steps) == 1
-    assert check.verdict == "confirmed" and check.least_margin >= 1e-5  # a proven lower bound (see test_certify)
+    # a proven lower bound: the margin searches start from the optimum's tree and prove just their cutoff (2e-6)
+    assert check.verdict == "confirmed" and check.steps[0].determined and check.least_margin >= 1e-6
 
 
 def test_a_changed_input_is_refuted_where_it_changes(osc, threads):
