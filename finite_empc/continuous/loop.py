@@ -164,7 +164,8 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
         lap.
     stop_periodic : float, optional
         Stop solving once ``x(t)`` is within this distance (max norm) of
-        ``x(t - q)`` for ``q <= 12`` at a solve time (e.g. ``1e-10``), and fill
+        ``x(t - q)``, ``q`` a multiple of ``apply`` and ``q <= max(12, apply)``,
+        at a solve time (e.g. ``1e-10``), and fill
         the remaining steps by repeating that cycle (``periodic_from`` says
         where). Default: solve every step.
 
@@ -259,7 +260,8 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
         records.append(StepRecord(step=t, state=start, value=plan.value, status=plan.status, seed=label,
                                   candidates=plan.solved, projection=applied, **extra))
         prev = plan
-        q = repeat(states, len(states) - 1, stop_periodic, apply) if stop_periodic is not None else None
+        q = repeat(states, len(states) - 1, stop_periodic, apply, longest=max(12, apply)) if stop_periodic is not None \
+            else None
         if q is not None:  # x(t), the last state and a solve time, repeats x(t - q)
             periodic_from = len(states) - 1
             while len(inputs) < steps:  # the MPC map is a function of the state: the cycle repeats

@@ -197,3 +197,17 @@ def test_finite_simulation_bounds(osc):
     with pytest.raises(ValueError, match="T=5 exceeds"):
         cl.transient_performance(2, 4)
     assert cl.transient_performance(1, 2) == pytest.approx(((cl.costs[0] + 0.2) + (cl.costs[:2].sum() + 0.4)) / 2)
+
+
+def test_a_p_step_loop_with_p_above_12_is_found_periodic():
+    """``stop_periodic`` tests periods up to ``max(12, apply)``: a 13-step loop that settles is periodic at its third
+    solve (before, periods were limited to 12 and such a loop never stopped)."""
+    from finite_empc.continuous.model import ContinuousModel
+    from finite_empc.continuous.structure import LinearCubic
+
+    A, B = np.diag([0.5, 0.5]), np.array([[1.0], [0.0]])
+    m = ContinuousModel("settles", lambda x, u, ops: ops.mtimes(A, x) + ops.mtimes(B, u), lambda x, u, ops: x[0] ** 3,
+                        [-1.0, -1.0], [1.0, 1.0], [-0.1], [0.1], structure=LinearCubic(A, B, 0, 1.0))
+    cl = closed_loop(m, [0.4, 0.3], 14, "undiscounted", 60, apply=13, stop_periodic=1e-3)  # u(13) free, not applied
+    assert cl.periodic_from == 26 and len(cl.records) == 2 and len(cl.inputs) == 60
+    assert np.allclose(cl.states[26], cl.states[39], atol=1e-12)  # the cycle repeated
