@@ -122,17 +122,20 @@ def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise(tmp_path):
 
 
 def test_certified_tasks_split_the_30_minute_run_from_the_long_one():
-    """--certify: N = 2..14 and the claim's horizons; --certify-long adds the loops that move beyond N = 14 and the
-    long disputed ones, each loop once, the longest horizon first."""
+    """--certify: N = 2..14, the claim's horizons and the loops that move beyond N = 14; --certify-long adds the long
+    disputed ones, each loop once, the longest horizon first."""
     from finite_empc.paper.certified import (LONG_HORIZONS, LONG_RUN_HORIZONS, MOVING_HORIZONS, certified_tasks)
 
     schemes = {"linear": ("linear", 1), "pstep": ("undiscounted", 6), "undiscounted": ("undiscounted", 1)}
     short, extra = certified_tasks(schemes, False)
-    assert extra == {} and {N for _, N in short if N > 14} == set(LONG_HORIZONS["undiscounted"])
-    assert ("pstep", 5) not in short and ("pstep", 6) in short and len(short) == len(set(short)) == 13 + 13 + 9 + 3
+    assert extra == MOVING_HORIZONS and {(k, N) for k, N in short if N > 14} == {
+        *(("undiscounted", N) for N in LONG_HORIZONS["undiscounted"]),
+        *((k, N) for k, Ns in MOVING_HORIZONS.items() for N in Ns)}
+    assert ("pstep", 5) not in short and ("pstep", 6) in short
+    assert len(short) == len(set(short)) == 13 + 13 + 9 + 3 + 2 + 6 + 3
     full, extra = certified_tasks(schemes, True)
-    assert set(full) == set(short) | {(k, N) for d in (MOVING_HORIZONS, LONG_RUN_HORIZONS) for k, Ns in d.items()
-                                      for N in Ns}
+    assert set(full) == set(short) | {(k, N) for k, Ns in LONG_RUN_HORIZONS.items() for N in Ns}
+    assert not set(short) & {(k, N) for k, Ns in LONG_RUN_HORIZONS.items() for N in Ns}
     assert len(full) == len(set(full)) and [N for _, N in full] == sorted((N for _, N in full), reverse=True)
     assert extra["undiscounted"] == tuple(sorted({*MOVING_HORIZONS["undiscounted"], *LONG_RUN_HORIZONS["undiscounted"]}))
 

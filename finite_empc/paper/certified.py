@@ -16,10 +16,10 @@ Beyond ``N = 14`` the study certifies undiscounted MPC at
 'Harmonic oscillator'): from ``x0^1`` undiscounted MPC "waits at ``x0^1``
 for all ``N >= 15`` with ``[N]_{p*} = 3``", Fig. 'ss' showing ``N = 27``.
 There one certified solve and its margin suffice when the optimum waits: the
-state stays ``x0^1``, the loop is periodic from step 1. ``--certify-long``
-also certifies loops that move beyond ``N = 14``, at :data:`MOVING_HORIZONS`
-(the time per loop grows about 1.4x per horizon; p*-step MPC needs only a few
-solves per loop), and the disputed loops that take longer
+state stays ``x0^1``, the loop is periodic from step 1. It also certifies
+loops that move beyond ``N = 14``, at :data:`MOVING_HORIZONS` (the time per
+loop grows about 1.4x per horizon; p*-step MPC needs only a few solves per
+loop); ``--certify-long`` adds the disputed loops that take longer
 (:data:`LONG_RUN_HORIZONS`).
 
 Fig. 'ss' from ``x0^2`` (:data:`SS_CHECKS`) is the paper's loop checked
@@ -62,7 +62,8 @@ LONG_HORIZONS = {"undiscounted": (15, 21, 27)}
 #: half-box searches per solve instead of 4): N = 15..21 in 30, 27, 23, 35, 39, 101, 175 s, all still determined;
 #: N = 21 left out for the time. Session 14: with them the --certify run took 40 min 52 s (the loops 20.6 min, these
 #: 12 loops 1,187 of the loops' 2,421 CPU seconds), so they moved to --certify-long (every one confirms the paper and
-#: our refined local loop).
+#: our refined local loop). Session 16: the tie margins start from the optimum's tree (session 15) and the 12 loops
+#: are back in --certify.
 MOVING_HORIZONS = {"linear": (15, 16), "pstep": tuple(range(15, 21)), "undiscounted": (16, 17, 19)}
 #: Disputed loops (the refined local J^tr off the paper's) too long for the 30 min of --certify, run with
 #: ``--certify-long`` (their searches get LONG_TIME_LIMIT). Measured (session 13, one core, beside other work):
@@ -213,14 +214,13 @@ def paper_loop_inputs(model, start: str) -> np.ndarray:
 
 def certified_tasks(schemes: dict, long: bool) -> tuple:
     """``(tasks, extra)``: the ``(scheme, N)`` loops of the study, longest horizon first, and the horizons beyond
-    ``N = 14`` other than the claim's (``long``: ``--certify-long``, :data:`MOVING_HORIZONS` and
-    :data:`LONG_RUN_HORIZONS`; else none)."""
+    ``N = 14`` other than the claim's: :data:`MOVING_HORIZONS` and, with ``long`` (``--certify-long``),
+    :data:`LONG_RUN_HORIZONS`."""
     tasks = [(name, N) for name in schemes for N in CERTIFY_HORIZONS if N >= schemes[name][1]]
     tasks += [(name, N) for name, Ns in LONG_HORIZONS.items() for N in Ns]
     extra = {}
-    if long:
-        for name, Ns in (*MOVING_HORIZONS.items(), *LONG_RUN_HORIZONS.items()):
-            extra[name] = tuple(sorted({*extra.get(name, ()), *Ns}))
+    for name, Ns in (*MOVING_HORIZONS.items(), *(LONG_RUN_HORIZONS.items() if long else ())):
+        extra[name] = tuple(sorted({*extra.get(name, ()), *Ns}))
     tasks += [(name, N) for name, Ns in extra.items() for N in Ns if (name, N) not in tasks]
     tasks.sort(key=lambda t: -t[1])
     return tasks, extra
@@ -351,7 +351,7 @@ def certified_section(f: CertifiedStudy) -> tuple:
         f"relative, its printed precision). Beyond N = {CERTIFY_HORIZONS.stop - 1}: the paper's claim (i), "
         + ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in LONG_HORIZONS.items())
         + f" (the searches get {LONG_TIME_LIMIT:.0f} s instead of {TIME_LIMIT:.0f} s)"
-        + ("" if not moving else "; with `--certify-long`, loops that move, " + ", ".join(
+        + ("" if not moving else "; loops that move, " + ", ".join(
             f"{name} N = {spans(Ns)}" for name, Ns in moving.items()))
         + ("" if not long_run else "; with `--certify-long` also " + ", ".join(
             f"{name} N = {spans(Ns)}" for name, Ns in long_run.items()) + f" ({LONG_TIME_LIMIT:.0f} s per search)")
