@@ -387,7 +387,7 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--fine", action="store_true", help="finer grids, closer to the paper, longer")
     p.add_argument("--certify", action="store_true",
                    help="also certified continuous closed loops of Figs. 'aap', 'tp' and 'ss' and certified l^p for "
-                        "p = 1..14, 16..19 (global optima proven in exact arithmetic; about 30 minutes)")
+                        "p = 1..14, 16..19 (global optima proven in exact arithmetic; about 25 minutes)")
     p.add_argument("--certify-long", action="store_true",
                    help="--certify and the disputed loops that take longer (undiscounted N = 20, 23: about 13 and 19 "
                         "minutes more on one core)")

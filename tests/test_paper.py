@@ -180,6 +180,8 @@ def test_certified_loops_report(tmp_path, monkeypatch):
     assert {(r["scheme"], r["N"], r["leaves_x0_at"]) for r in rows} >= {("undiscounted", "3", ""),
                                                                         ("undiscounted", "4", "0")}
     assert all(float(r["least_determined_margin"]) >= certified.TIE_TOLERANCE for r in rows)
+    x03 = study.ss_checks["x0^3"]  # the paper's N = 27 loop from its printed start, its first 12 states: not N = 3's
+    assert (x03.verdict, x03.decided_at, len(x03.steps), x03.periodic_from) == ("refuted", 3, 12, None)
     check = study.ss_checks["x0^2"]
     assert check.verdict == "confirmed" and (check.periodic_from, check.period) == (6, 6)
     # with the grid study's refined loops (quick: LDE N = 15, 18, 24, p*-step 13, undiscounted 9, 27) the disputes
@@ -194,6 +196,8 @@ def test_certified_loops_report(tmp_path, monkeypatch):
     assert "| - | 5.630484 (gap " in rows[("| linear", "2")]
     assert rows[("| linear", "2")].endswith("| not the paper: its loop is not the MPC's (no local loop here) |")
     assert "Fig. 'ss' from x0^2, certified (undiscounted N = 3" in text and "confirms the paper (trapped)" in text
+    assert ("Fig. 'ss' from x0^3, certified (undiscounted N = 3, the paper's loop checked at its first 12 states): the "
+            "certified MPC leaves the paper's loop at step 3") in text
     steps = list(csv.DictReader(open(tmp_path / "ss_certified_x02.csv")))
     assert [r["verdict"] for r in steps] == ["agrees"] * 6 and float(steps[0]["u1_certified"]) == -0.1
 
@@ -257,13 +261,50 @@ def test_certified_report_says_why_a_fig_ss_check_is_undetermined():
                          2e-6, True, verdict, 1, 1.0)
 
     steps = tuple(step(k, True, "agrees") for k in range(5)) + (step(5, False, "undetermined"),)
-    check = LoopCheck(27, "undiscounted", np.zeros((7, 2)), np.zeros((6, 2)), steps, 6, 6, "undetermined", 5, 1e-8)
+    check = LoopCheck(27, "undiscounted", np.tile([0.1, 0.0], (7, 1)), np.zeros((6, 2)), steps, 6, 6, "undetermined",
+                      5, 1e-8)
     study = CertifiedStudy(l_star=-0.2, l_star_bound=-0.2, elapsed=1.0, ss_checks={"x0^2": check}, results={},
                            paper_tp={}, paper_aap={})
     diffs, text = certified_section(study)
-    assert "undetermined at step 5 (its optimum not certified, gap 1.0e-01; every plan 0.001 from the paper's input " \
-           "still costs more than a known one); the certified MPC applies the paper's input at steps 0..4" in diffs[-1]
+    assert diffs[-1].endswith("undetermined at step 5 (its optimum not certified, gap 1.0e-01; every plan 0.001 from "
+                              "the paper's input still costs more than a known one); the certified MPC applies the "
+                              "paper's input at steps 0..4.")
     assert "5 of 6 steps certified" in text
+
+
+def test_certified_report_on_a_fig_ss_loop_that_does_not_repeat():
+    """From x0^3 the paper's loop never repeats: only its first states are checked, and the report says so, and that
+    the printed loop starts elsewhere than the text's x0^3 = 2 x0^2 - x0^1."""
+    from dataclasses import replace
+
+    from finite_empc.continuous.verify import LoopCheck, StepCheck
+    from finite_empc.paper.certified import CertifiedStudy, certified_section, paper_loop_start
+
+    x0 = paper_loop_start("x0^3")
+    assert x0 == pytest.approx([0.1 + 0.6 / np.pi, 0.3 / np.pi], abs=1e-15)
+    steps = tuple(StepCheck(k, np.zeros(2), np.zeros(2), -1.0, 1e-9, True, np.zeros(2), 0.0, 2e-6, True, "agrees", 1,
+                            1.0) for k in range(12))
+    states = np.vstack([x0, np.zeros((12, 2))])
+    check = LoopCheck(27, "undiscounted", states, np.zeros((12, 2)), steps, None, None, "confirmed", None, 1e-8)
+    study = CertifiedStudy(l_star=-0.2, l_star_bound=-0.2, elapsed=1.0, ss_checks={"x0^3": check}, results={},
+                           paper_tp={}, paper_aap={})
+    diffs, _ = certified_section(study)
+    assert diffs[-1] == (
+        "Fig. 'ss' from x0^3, certified (undiscounted N = 27, the paper's loop checked at its first 12 states): "
+        "the certified MPC applies the paper's input at each of the 12 states checked (the paper's loop does "
+        "not repeat; later states not checked): confirms the paper there (finds the optimal orbit); the paper's "
+        "printed loop starts at (0.2909859, 0.0954930), 4.5e-03 from x0^3 = (0.2954930, 0.0954930) of the text.")
+    # as measured (session 16): near-ties at steps 3 and 9, every certified first input the paper's to 1.2e-7
+    tie = {3: 6.2e-7, 9: 2.7e-8}
+    steps = tuple(replace(s, distance=1.2e-7 if s.step == 3 else 0.0, margin=tie.get(s.step, 2e-6),
+                             determined=s.step not in tie, verdict="undetermined" if s.step in tie else "agrees")
+                  for s in steps)
+    study = CertifiedStudy(l_star=-0.2, l_star_bound=-0.2, elapsed=1.0, results={}, paper_tp={}, paper_aap={},
+                           ss_checks={"x0^3": replace(check, steps=steps, verdict="undetermined", decided_at=3)})
+    assert ("12 states): undetermined at step 3 (a near-tie: plans 0.001 away cost only 6.2e-07 more); the certified "
+            "MPC applies the paper's input at steps 0..2; at all 12 states the certified optimum's first input is the "
+            "paper's to 1.2e-07 (undetermined steps 3, 9); the paper's printed loop starts") in \
+        certified_section(study)[0][-1]
 
 
 def test_certify_long_needs_certify(tmp_path):

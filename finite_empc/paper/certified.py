@@ -22,11 +22,14 @@ loop grows about 1.4x per horizon; p*-step MPC needs only a few solves per
 loop); ``--certify-long`` adds the disputed loops that take longer
 (:data:`LONG_RUN_HORIZONS`).
 
-Fig. 'ss' from ``x0^2`` (:data:`SS_CHECKS`) is the paper's loop checked
-against the certified MPC (:func:`finite_empc.continuous.verify_closed_loop`):
-its inputs, recovered from the printed states (``x(t+1) = A x(t) + B u(t)``,
-least squares) and projected into ``U``, give the candidate loop; each of its
-states up to the cycle gets a certified ``N = 27`` optimum and tie margin.
+Fig. 'ss' from ``x0^2`` and ``x0^3`` (:data:`SS_CHECKS`) is the paper's loop
+checked against the certified MPC
+(:func:`finite_empc.continuous.verify_closed_loop`): its inputs, recovered
+from the printed states (``x(t+1) = A x(t) + B u(t)``, least squares) and
+projected into ``U``, give the candidate loop from its printed first state
+(:func:`paper_loop_start`); each of its states up to the cycle (or its first
+few, for a loop that does not repeat) gets a certified ``N = 27`` optimum and
+tie margin.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from ..errors import InfeasibleError
+from ..models import oscillator_initial_states
 from ..mpc import PAPER_SCHEMES
 from ._text import number, spans
 from .data import PAPER_P_STAR, PAPER_SS_HORIZON, PAPER_T0, paper_by_horizon, paper_series
@@ -47,7 +51,8 @@ if TYPE_CHECKING:
 
 __all__ = ["CERTIFY_HORIZONS", "CertifiedLoop", "LONG_HORIZONS", "LONG_RUN_HORIZONS", "PAPER_PRECISION",
            "MOVING_HORIZONS", "CERTIFY_STEPS", "SS_CHECKS", "TIE_DISTANCE", "TIE_TOLERANCE", "CertifiedStudy",
-           "certified_oscillator", "certified_section", "certified_tasks", "loop_verdict", "paper_loop_inputs"]
+           "certified_oscillator", "certified_section", "certified_tasks", "loop_verdict", "paper_loop_inputs",
+           "paper_loop_start"]
 
 #: Horizons of the certified loops (p*-step MPC from p* = 6 on).
 CERTIFY_HORIZONS = range(2, 15)
@@ -62,8 +67,8 @@ LONG_HORIZONS = {"undiscounted": (15, 21, 27)}
 #: half-box searches per solve instead of 4): N = 15..21 in 30, 27, 23, 35, 39, 101, 175 s, all still determined;
 #: N = 21 left out for the time. Session 14: with them the --certify run took 40 min 52 s (the loops 20.6 min, these
 #: 12 loops 1,187 of the loops' 2,421 CPU seconds), so they moved to --certify-long (every one confirms the paper and
-#: our refined local loop). Session 16: the tie margins start from the optimum's tree (session 15) and the 12 loops
-#: are back in --certify.
+#: our refined local loop). Session 16: with the tie margins started from the optimum's tree (session 15) they took
+#: 415 CPU s and are back in --certify (the whole run 20 min 53 s).
 MOVING_HORIZONS = {"linear": (15, 16), "pstep": tuple(range(15, 21)), "undiscounted": (16, 17, 19)}
 #: Disputed loops (the refined local J^tr off the paper's) too long for the 30 min of --certify, run with
 #: ``--certify-long`` (their searches get LONG_TIME_LIMIT). Measured (session 13, one core, beside other work):
@@ -88,11 +93,18 @@ TIME_LIMIT = 60.0
 #: margin 740 s for its two half-boxes; N = 21: 34 s and 183 s; N = 15: 7 s and 15 s; session 11, node LPs
 #: warm-started: the whole loops N = 15, 21, 27 in 8, 36, 166 s).
 LONG_TIME_LIMIT = 900.0
-#: Fig. 'ss': the initial states whose printed loop (undiscounted, N = 27) is checked against the certified MPC (the
-#: paper: from x0^2 trapped in a 6-periodic orbit around x0^1; the grid and local loops reach the optimal orbit).
-#: Measured in a --certify run (session 11, warm-started node LPs): 89-422 s per state (optimum and margin), all six
-#: states agree, the loop is confirmed (session 10: 180-1186 s, step 5's optimum at gap 0.10 after LONG_TIME_LIMIT).
-SS_CHECKS = ("x0^2",)
+#: Fig. 'ss': the initial states whose printed loop (undiscounted, N = 27) is checked against the certified MPC, each
+#: with the number of its inputs checked (None: up to its cycle). From x0^2 the paper's loop is trapped in a
+#: 6-periodic orbit around x0^1 (the grid and local loops reach the optimal orbit). Measured in a --certify run
+#: (session 11, warm-started node LPs): 89-422 s per state (optimum and margin), all six states agree, the loop is
+#: confirmed (session 10: 180-1186 s, step 5's optimum at gap 0.10 after LONG_TIME_LIMIT; session 15: 37-147 s per
+#: state). From x0^3 the paper's loop "finds the optimal orbit": it approaches it along near-optimal 6-cycles that
+#: drift by about 8e-8 per lap and never repeats, so its first 12 inputs are checked (the approach, 6 steps, and a
+#: lap); it starts at its printed first state, 4.5e-3 from the text's x0^3 = 2 x0^2 - x0^1.
+SS_CHECKS = {"x0^2": None, "x0^3": 12}
+#: What the paper says of its Fig. 'ss' loop from each initial state, and what the other loops do there.
+_SS_CLAIMS = {"x0^2": ("trapped", "; the grid and local loops, which reach the optimal orbit, are not the MPC's"),
+              "x0^3": ("finds the optimal orbit", "")}
 #: ... at the paper's horizon of Fig. 'ss'.
 SS_HORIZON = PAPER_SS_HORIZON
 
@@ -202,6 +214,13 @@ class CertifiedStudy:
     paper_aap: dict
 
 
+def paper_loop_start(start: str) -> np.ndarray:
+    """The first printed state of the paper's Fig. 'ss' loop from ``start`` (from ``"x0^3"`` it is ``(0.1 + 0.6/pi,
+    0.3/pi)``, not the text's ``x0^3 = 2 x0^2 - x0^1 = (0.2 + 0.3/pi, 0.3/pi)``)."""
+    xs, ys = paper_series("ss")["from_" + start.replace("^", "_")]
+    return np.array([xs[0], ys[0]])
+
+
 def paper_loop_inputs(model, start: str) -> np.ndarray:
     """The inputs of the paper's Fig. 'ss' loop from ``start`` (``"x0^2"``): ``B u(t) = x(t+1) - A x(t)`` solved by
     least squares from its printed states (not projected; the paper prints ``u = (-0.10000001, 0.10000001)``)."""
@@ -245,14 +264,16 @@ def certified_oscillator(run: Run) -> CertifiedStudy:
     finally:
         _WORK.clear()
     checks = {}
-    for start in SS_CHECKS:
+    for start, count in SS_CHECKS.items():
         from ..continuous import verify_closed_loop
 
         since = time.perf_counter()
         run.say(f"Fig. 'ss' from {start}: the paper's loop against the certified MPC (N = {SS_HORIZON}), "
-                "one certified optimum and tie margin per state up to its cycle")
+                "one certified optimum and tie margin per state up to its cycle"
+                + (f" or its first {count} states" if count else ""))
         model = oscillator_model()
-        check = verify_closed_loop(model, start, SS_HORIZON, "undiscounted", paper_loop_inputs(model, start),
+        check = verify_closed_loop(model, paper_loop_start(start), SS_HORIZON, "undiscounted",
+                                   paper_loop_inputs(model, start)[:count],
                                    tie_distance=TIE_DISTANCE, tie_tolerance=TIE_TOLERANCE, time_limit=LONG_TIME_LIMIT,
                                    progress=lambda k, n: run.progress(f"Fig. 'ss' from {start}", k, n, since, "states"))
         checks[start] = check
@@ -320,8 +341,13 @@ def certified_section(f: CertifiedStudy) -> tuple:
                          f"undetermined at N = {', '.join(map(str, open_))}" if open_ else "") if part) + ".")
     ss = []
     for start, c in f.ss_checks.items():
-        words = {"confirmed": "the paper's loop is the certified MPC loop: confirms the paper (trapped); the grid and "
-                              "local loops, which reach the optimal orbit, are not the MPC's",
+        claim, others = _SS_CLAIMS.get(start, ("", ""))
+        claim = f" ({claim})" if claim else ""
+        confirmed = (f"the paper's loop is the certified MPC loop: confirms the paper{claim}{others}"
+                     if c.periodic_from is not None else
+                     f"the certified MPC applies the paper's input at each of the {len(c.steps)} states checked (the "
+                     f"paper's loop does not repeat; later states not checked): confirms the paper there{claim}")
+        words = {"confirmed": confirmed,
                  "refuted": f"the certified MPC leaves the paper's loop at step {c.decided_at}: the paper's loop is not "
                             "the MPC's",
                  "undetermined": f"undetermined at step {c.decided_at}"}[c.verdict]
@@ -330,14 +356,27 @@ def certified_section(f: CertifiedStudy) -> tuple:
             if not bad.certified:
                 why.append(f"its optimum not certified, gap {bad.gap:.1e}")
             if not bad.determined:
-                why.append("its tie margin not proven")
+                why.append("its tie margin not proven" if bad.margin is None else
+                           f"a near-tie: plans {TIE_DISTANCE:g} away cost only {bad.margin:.1e} more")
             elif not bad.certified:
                 why.append(f"every plan {TIE_DISTANCE:g} from the paper's input still costs more than a known one")
             words += f" ({'; '.join(why) or 'its first input between match and tie distance'})"
             if c.decided_at:
                 words += f"; the certified MPC applies the paper's input at steps 0..{c.decided_at - 1}"
-        diffs.append(f"Fig. 'ss' from {start}, certified (undiscounted N = {c.horizon}, the paper's loop checked at its "
-                     f"{len(c.steps)} states up to the cycle): {words}.")
+            far = max(st.distance for st in c.steps)
+            if all(st.certified for st in c.steps) and far <= TIE_DISTANCE:
+                ties = ", ".join(str(st.step) for st in c.steps if st.verdict == "undetermined")
+                words += (f"; at all {len(c.steps)} states the certified optimum's first input is the paper's to "
+                          f"{far:.1e} (undetermined steps {ties})")
+        x0 = c.states[0]
+        named = oscillator_initial_states().get(start)
+        off = float(np.abs(x0 - named).max()) if named is not None else 0.0
+        where = "" if off <= 1e-12 else (f"; the paper's printed loop starts at ({x0[0]:.7f}, {x0[1]:.7f}), {off:.1e} "
+                                         f"from {start} = ({named[0]:.7f}, {named[1]:.7f}) of the text")
+        n = len(c.steps)
+        at = f"its {n} states up to the cycle" if c.periodic_from is not None else f"its first {n} states"
+        diffs.append(f"Fig. 'ss' from {start}, certified (undiscounted N = {c.horizon}, the paper's loop checked at "
+                     f"{at}): {words}{where}.")
         ss.append(f"- Fig. 'ss' from {start} (`ss_certified_{start.replace('^', '')}.csv`): {c.summary()}; the paper's "
                   f"inputs moved by {c.projection:.1e} into U.")
     return diffs, (

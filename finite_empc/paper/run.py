@@ -187,16 +187,14 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         'tp' (:mod:`finite_empc.paper.certified`: N = 2..14 of the three
         schemes, undiscounted N = 15, 21, 27 for the paper's claim that MPC
         waits at ``x0^1``), the paper's Fig. 'ss' loop from ``x0^2`` checked
-        against the certified MPC, the certified ``l^p``
-        (:data:`CERTIFY_PERIODS`) and the certified discount loops (measured
-        in session 14, with the loops that move beyond N = 14 and the p*-step
-        margins over the whole applied block: 40 min 52 s on 2 cores; those
-        loops took 1,187 of the loops' 2,421 CPU seconds and have moved to
-        ``certify_long``; without them: 30 min 1 s).
+        against the certified MPC (and the first 12 states of its loop from
+        ``x0^3``), the certified ``l^p`` (:data:`CERTIFY_PERIODS`) and
+        the certified discount loops, and the loops that move beyond N = 14
+        (:data:`finite_empc.paper.certified.MOVING_HORIZONS`). Measured in
+        session 16 on 2 cores: 20 min 53 s, 0.96 GB (before the ``x0^3``
+        check, 407 s of 2 cores outside the run).
     certify_long : bool
-        With ``certify``: also the loops that move beyond N = 14
-        (:data:`finite_empc.paper.certified.MOVING_HORIZONS`) and the disputed
-        loops that take longer
+        With ``certify``: also the disputed loops that take longer
         (:data:`finite_empc.paper.certified.LONG_RUN_HORIZONS`; undiscounted
         N = 20 and 23 took 766 s and 1137 s on one core).
 
