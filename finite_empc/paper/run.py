@@ -191,8 +191,8 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         ``x0^3``), the certified ``l^p`` (:data:`CERTIFY_PERIODS`) and
         the certified discount loops, and the loops that move beyond N = 14
         (:data:`finite_empc.paper.certified.MOVING_HORIZONS`). Measured in
-        session 16 on 2 cores: 20 min 53 s, 0.96 GB (before the ``x0^3``
-        check, 407 s of 2 cores outside the run).
+        session 16 on 2 cores: 25 min 24 s, peak 3.0 GB (the ``x0^3`` check
+        6.6 min of it; 20 min 53 s and 0.96 GB without it).
     certify_long : bool
         With ``certify``: also the disputed loops that take longer
         (:data:`finite_empc.paper.certified.LONG_RUN_HORIZONS`; undiscounted
