@@ -196,7 +196,8 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
     certify_long : bool
         With ``certify``: also the disputed loops that take longer
         (:data:`finite_empc.paper.certified.LONG_RUN_HORIZONS`; undiscounted
-        N = 20 and 23 took 766 s and 1137 s on one core).
+        N = 20 and 23 took 394 s and 469 s on one core in session 16, the
+        whole run 32 min 40 s).
 
     Returns
     -------
