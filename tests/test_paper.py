@@ -301,9 +301,9 @@ def test_certified_report_on_a_fig_ss_loop_that_does_not_repeat():
                   for s in steps)
     study = CertifiedStudy(l_star=-0.2, l_star_bound=-0.2, elapsed=1.0, results={}, paper_tp={}, paper_aap={},
                            ss_checks={"x0^3": replace(check, steps=steps, verdict="undetermined", decided_at=3)})
-    assert ("12 states): undetermined at step 3 (a near-tie: plans 0.001 away cost only 6.2e-07 more); the certified "
-            "MPC applies the paper's input at steps 0..2; at all 12 states the certified optimum's first input is the "
-            "paper's to 1.2e-07 (undetermined steps 3, 9); the paper's printed loop starts") in \
+    assert ("12 states): undetermined at step 3 (a near-tie: the proven margin of plans 0.001 away is only 6.2e-07); "
+            "the certified MPC applies the paper's input at steps 0..2; at all 12 states the certified optimum's first "
+            "input is the paper's to 1.2e-07 (undetermined steps 3, 9); the paper's printed loop starts") in \
         certified_section(study)[0][-1]
 
 

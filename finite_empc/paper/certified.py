@@ -358,7 +358,7 @@ def certified_section(f: CertifiedStudy) -> tuple:
                 why.append(f"its optimum not certified, gap {bad.gap:.1e}")
             if not bad.determined:
                 why.append("its tie margin not proven" if bad.margin is None else
-                           f"a near-tie: plans {TIE_DISTANCE:g} away cost only {bad.margin:.1e} more")
+                           f"a near-tie: the proven margin of plans {TIE_DISTANCE:g} away is only {bad.margin:.1e}")
             elif not bad.certified:
                 why.append(f"every plan {TIE_DISTANCE:g} from the paper's input still costs more than a known one")
             words += f" ({'; '.join(why) or 'its first input between match and tie distance'})"
