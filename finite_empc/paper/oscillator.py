@@ -49,6 +49,11 @@ WAIT_HORIZON = 9
 #: 39-55 s alone and reached gap 9.5e-7 within 60 s inside the ``--certify`` run on a slow machine; with the
 #: warm-started node LPs (session 11) p = 14 took 54 s, p = 16, 17, 19 144-188 s with both cores busy.
 PERIOD_TIME_LIMIT = 240.0
+#: ... except at these periods (``--certify-long``, :data:`finite_empc.paper.run.CERTIFY_LONG_PERIODS`), which get
+#: ``(seconds, nodes)`` instead of PERIOD_TIME_LIMIT and 100,000 nodes: p = 15 ended at gap 3.0e-3 after 180 s
+#: (session 11); in session 16, with the other core busy, it ended at 100,001 nodes and gap 3.8e-4 after 245 s, and
+#: with 400,000 nodes allowed it was certified in 280 s (gap 4.2e-10).
+PERIOD_LIMITS = {15: (900.0, 400_000)}
 
 
 def wait_or_leave(system, solution, i: int, N: int):
@@ -235,7 +240,8 @@ def _certified_period(p: int) -> tuple:
 
     t = time.perf_counter()
     seeds = [np.vstack([OSCILLATOR_REFINED_ORBIT] * (p // PAPER_P_STAR))] if p % PAPER_P_STAR == 0 else None
-    o = optimal_periodic_orbit(oscillator_model(), p, solver="global", seeds=seeds, time_limit=PERIOD_TIME_LIMIT)
+    seconds, nodes = PERIOD_LIMITS.get(p, (PERIOD_TIME_LIMIT, 100_000))
+    o = optimal_periodic_orbit(oscillator_model(), p, solver="global", seeds=seeds, time_limit=seconds, max_nodes=nodes)
     return o.l_star, o.bound, o.gap, o.certified, o.nodes, time.perf_counter() - t
 
 

@@ -14,7 +14,8 @@ from ._text import number as _g
 from .data import PAPER_LSTAR, PAPER_P_STAR, PAPER_SS_HORIZON, PAPER_T0
 from .growth import GROWTH_PAPER_RESOLUTION, GrowthFigure
 from .motivating import MotivatingFigure
-from .oscillator import PERIOD_TIME_LIMIT, WAIT_HORIZON, GridConvergence, OscillatorStudy, PeriodFigure
+from .oscillator import (PERIOD_LIMITS, PERIOD_TIME_LIMIT, WAIT_HORIZON, GridConvergence, OscillatorStudy,
+                         PeriodFigure)
 from .refined import (
     REFINE_HORIZONS,
     REFINE_SHIFT,
@@ -179,7 +180,9 @@ def _period(f: PeriodFigure):
         certified = (
             "\nCertified continuous l^p (`optimal_periodic_orbit(..., solver='global')`: the best lap found by IPOPT "
             "and the LP relaxations, periodic to 1e-9; the bound proven in exact arithmetic by the branch-and-bound "
-            f"certificate, the lap's phase fixed; at most {PERIOD_TIME_LIMIT:g} s per period), against the paper's "
+            f"certificate, the lap's phase fixed; at most {PERIOD_TIME_LIMIT:g} s per period"
+            + "".join(f", p = {p}: {s:g} s and {n:,} nodes" for p, (s, n) in PERIOD_LIMITS.items() if p in f.certified)
+            + "), against the paper's "
             "figure data at full precision:\n\n"
             "| p | grid | value | proven bound | gap | paper | verdict | nodes | s |\n"
             "|---|---|---|---|---|---|---|---|---|\n" + crow + "\n")

@@ -27,7 +27,8 @@ from .motivating import fig_motiv_exmp
 from .oscillator import fig_optimal_period_length, grid_convergence, oscillator_study
 from .report import write_report
 
-__all__ = ["QUALITY", "FIGURES", "PROGRESS_EVERY", "CERTIFY_PERIODS", "Run", "reproduce"]
+__all__ = ["QUALITY", "FIGURES", "PROGRESS_EVERY", "CERTIFY_PERIODS", "CERTIFY_LONG_PERIODS", "Run",
+           "certified_periods", "reproduce"]
 
 #: Grid settings per quality. ``aligned``: add the refined continuous orbit's
 #: coordinates to the grid axes (``harmonic_oscillator(orbit_points=True)``),
@@ -56,6 +57,18 @@ QUALITY = {
 #: (session 11, warm-started node LPs, limit 180 s, both cores busy): p = 16, 17, 19 certified in 144-188 s; p = 15
 #: and 20 ended at gaps 3.0e-3 and 1.5e-2, so they are left to the local values.
 CERTIFY_PERIODS = (*range(1, 15), 16, 17, 18, 19)
+#: ... and with ``certify_long`` also these (p = 15: certified in 280 s in session 16, beyond the 240 s of
+#: :data:`finite_empc.paper.oscillator.PERIOD_TIME_LIMIT` and 100,000 nodes; it gets
+#: :data:`~finite_empc.paper.oscillator.PERIOD_LIMITS`).
+CERTIFY_LONG_PERIODS = (15,)
+
+
+
+def certified_periods(certify_long: bool) -> tuple:
+    """The periods whose ``l^p`` ``--certify`` certifies: :data:`CERTIFY_PERIODS`, with ``certify_long``
+    (``--certify-long``) also :data:`CERTIFY_LONG_PERIODS`, in increasing order."""
+    return tuple(sorted({*CERTIFY_PERIODS, *(CERTIFY_LONG_PERIODS if certify_long else ())}))
+
 
 #: The steps of :func:`reproduce`, in the report's order.
 FIGURES = [fig_motiv_exmp, fig_optimal_period_length, oscillator_study, fig_conv_speed, grid_convergence,
@@ -194,7 +207,8 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         session 16 on 2 cores: 25 min 24 s, peak 3.0 GB (the ``x0^3`` check
         6.6 min of it; 20 min 53 s and 0.96 GB without it).
     certify_long : bool
-        With ``certify``: also the disputed loops that take longer
+        With ``certify``: also the certified ``l^15``
+        (:data:`CERTIFY_LONG_PERIODS`) and the disputed loops that take longer
         (:data:`finite_empc.paper.certified.LONG_RUN_HORIZONS`; undiscounted
         N = 20 and 23 took 394 s and 469 s on one core in session 16, the
         whole run 32 min 40 s).
@@ -217,7 +231,8 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
 
         # the storage's stored coefficients are proven again as in the default run: a fit from scratch adds about
         # 5 minutes (measured: 12 rounds, 306 s in a --certify run) and no new bound (benchmarks/bench_storage.py --fit)
-        run.settings = {**run.settings, "certified_periods": CERTIFY_PERIODS, "certify_long": certify_long}
+        run.settings = {**run.settings, "certified_periods": certified_periods(certify_long),
+                        "certify_long": certify_long}
         steps += [certified_oscillator, certified_discounts]
     findings = [step(run) for step in steps]
     report = write_report(run, findings)
