@@ -240,8 +240,9 @@ def _certified_period(p: int) -> tuple:
 
     t = time.perf_counter()
     seeds = [np.vstack([OSCILLATOR_REFINED_ORBIT] * (p // PAPER_P_STAR))] if p % PAPER_P_STAR == 0 else None
-    seconds, nodes = PERIOD_LIMITS.get(p, (PERIOD_TIME_LIMIT, 100_000))
-    o = optimal_periodic_orbit(oscillator_model(), p, solver="global", seeds=seeds, time_limit=seconds, max_nodes=nodes)
+    seconds, nodes = PERIOD_LIMITS.get(p, (PERIOD_TIME_LIMIT, None))
+    limits = {"time_limit": seconds} if nodes is None else {"time_limit": seconds, "max_nodes": nodes}
+    o = optimal_periodic_orbit(oscillator_model(), p, solver="global", seeds=seeds, **limits)
     return o.l_star, o.bound, o.gap, o.certified, o.nodes, time.perf_counter() - t
 
 

@@ -24,7 +24,7 @@ from .data import PAPER_HORIZONS, PAPER_P_STAR
 from .discounts import discount_study
 from .growth import fig_conv_speed
 from .motivating import fig_motiv_exmp
-from .oscillator import fig_optimal_period_length, grid_convergence, oscillator_study
+from .oscillator import PERIOD_LIMITS, fig_optimal_period_length, grid_convergence, oscillator_study
 from .report import write_report
 
 __all__ = ["QUALITY", "FIGURES", "PROGRESS_EVERY", "CERTIFY_PERIODS", "CERTIFY_LONG_PERIODS", "Run",
@@ -57,10 +57,10 @@ QUALITY = {
 #: (session 11, warm-started node LPs, limit 180 s, both cores busy): p = 16, 17, 19 certified in 144-188 s; p = 15
 #: and 20 ended at gaps 3.0e-3 and 1.5e-2, so they are left to the local values.
 CERTIFY_PERIODS = (*range(1, 15), 16, 17, 18, 19)
-#: ... and with ``certify_long`` also these (p = 15: certified in 280 s in session 16, beyond the 240 s of
+#: ... and with ``certify_long`` also these, the periods of its own limits (p = 15: certified in 280 s in session 16, beyond the 240 s of
 #: :data:`finite_empc.paper.oscillator.PERIOD_TIME_LIMIT` and 100,000 nodes; it gets
 #: :data:`~finite_empc.paper.oscillator.PERIOD_LIMITS`).
-CERTIFY_LONG_PERIODS = (15,)
+CERTIFY_LONG_PERIODS = tuple(sorted(PERIOD_LIMITS))
 
 
 
