@@ -294,17 +294,23 @@ def test_certified_report_on_a_fig_ss_loop_that_does_not_repeat():
         "the certified MPC applies the paper's input at each of the 12 states checked (the paper's loop does "
         "not repeat; later states not checked): confirms the paper there (finds the optimal orbit); the paper's "
         "printed loop starts at (0.2909859, 0.0954930), 4.5e-03 from x0^3 = (0.2954930, 0.0954930) of the text.")
-    # as measured (session 16): near-ties at steps 3 and 9, every certified first input the paper's to 1.2e-7
+    # as measured (session 16): near-ties at steps 3 and 9, every certified first input the paper's to 1.2e-7: the
+    # paper's loop is an MPC loop there (consistent), not proven the only one
     tie = {3: 6.2e-7, 9: 2.7e-8}
     steps = tuple(replace(s, distance=1.2e-7 if s.step == 3 else 0.0, margin=tie.get(s.step, 2e-6),
-                             determined=s.step not in tie, verdict="undetermined" if s.step in tie else "agrees")
+                             determined=s.step not in tie, verdict="near-tie" if s.step in tie else "agrees")
                   for s in steps)
     study = CertifiedStudy(l_star=-0.2, l_star_bound=-0.2, elapsed=1.0, results={}, paper_tp={}, paper_aap={},
-                           ss_checks={"x0^3": replace(check, steps=steps, verdict="undetermined", decided_at=3)})
-    assert ("12 states): undetermined at step 3 (a near-tie: the proven margin of plans 0.001 away is only 6.2e-07); "
-            "the certified MPC applies the paper's input at steps 0..2; at all 12 states the certified optimum's first "
-            "input is the paper's to 1.2e-07 (undetermined steps 3, 9); the paper's printed loop starts") in \
-        certified_section(study)[0][-1]
+                           ss_checks={"x0^3": replace(check, steps=steps, verdict="consistent")})
+    diffs, text = certified_section(study)
+    assert ("12 states): the paper's input starts a certified optimal plan at each of the 12 states checked (the "
+            "paper's loop does not repeat; later states not checked): the paper's loop is an MPC loop there (finds the "
+            "optimal orbit), not proven the only one: near-ties at steps 3, 9 (the proven margins of plans 0.001 away "
+            "only 6.2e-07, 2.7e-08), where an MPC with another tie-break may leave it; at all 12 states the certified "
+            "optimum's first input is the paper's to 1.2e-07: confirms the paper; the paper's printed loop starts") in \
+        diffs[-1]
+    assert "consistent: the candidate's input starts a certified optimal plan at every step of the 12 given; near-ties " \
+           "at steps 3, 9" in text
 
 
 def test_certify_long_adds_the_long_periods_with_their_own_time_limit():

@@ -37,7 +37,7 @@ from ._nlp import default_seed, initial_state, solve_local
 from .certificate import exact_states, plan_value
 from .structure import require_structure
 
-__all__ = ["check_limits", "first_input_margin", "TieMargin", "solve_global", "exact_plan", "round_down", "round_up", "TOL", "DEFAULT_TIME_LIMIT"]
+__all__ = ["check_limits", "first_input_margin", "TieMargin", "first_input_cost", "FirstInputCost", "solve_global", "exact_plan", "round_down", "round_up", "TOL", "DEFAULT_TIME_LIMIT"]
 
 #: Default absolute and relative gap of a certified plan.
 TOL = 1e-9
@@ -322,3 +322,52 @@ def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie
     margin = least - value if math.isfinite(least) else math.inf
     return TieMargin(margin=margin, value=value, bounds=tuple(bounds), certified=margin >= tie_tolerance, nodes=nodes,
                      tie=tie, alternative=alternative)
+
+
+class FirstInputCost(NamedTuple):
+    """The certified cost of the plans that start with a given input; see :func:`first_input_cost`."""
+
+    value: float  # the best plan found that starts with the input (inf: none found)
+    bound: float  # proven lower bound on every such plan, rounded down
+    optimal: bool  # value <= optimum + tie_tolerance: the input starts a plan tied with the optimum
+    worse: bool  # bound >= optimum + tie_tolerance: no plan that starts with it is tied with the optimum
+    nodes: int
+    inputs: object = None  # the plan found
+
+
+def first_input_cost(model, x0, horizon, discount, first, *, value, tie_tolerance=1e-6, seeds=(),
+                     time_limit=DEFAULT_TIME_LIMIT, max_nodes=100_000, warm=None) -> FirstInputCost:
+    """Whether a plan that starts with ``first`` is tied with the certified optimum ``value``.
+
+    The certified search of :func:`first_input_margin` with the first input
+    (a block ``(K, m)`` of first inputs for p-step MPC) fixed to ``first``
+    (a degenerate first-input box, inside ``U``): it stops once a plan within
+    ``tie_tolerance`` of ``value`` is found (``optimal``: ``first`` is one of
+    the optimal first inputs, to that tolerance) or once every such plan is
+    proven to cost ``value + tie_tolerance`` or more (``worse``: no optimal
+    plan starts with ``first``). Neither, if the limits end the search first.
+    :func:`~finite_empc.continuous.verify.verify_closed_loop` asks this where
+    the optimum's own first input is not the candidate's and no margin
+    separates them. ``seeds``: plans to start from (e.g. the candidate's own
+    inputs; their first input is set to ``first``); further plans come from
+    the node LPs, as in :func:`first_input_margin`. ``warm`` as there.
+    """
+    d = as_discount(discount)
+    x = initial_state(model, x0)
+    N = int(horizon)
+    u = np.asarray(first, dtype=float)
+    if u.shape != (model.input_dim,) and not (u.ndim == 2 and u.shape[1] == model.input_dim and 1 <= len(u) <= N):
+        raise ValueError(f"first: expected shape ({model.input_dim},) or (K, {model.input_dim}) with 1 <= K <= {N}, "
+                         f"got {u.shape}")
+    if np.any(u < model.input_lo) or np.any(u > model.input_hi):
+        raise ValueError(f"first={u.tolist()}: expected inside U = [{model.input_lo.tolist()}, "
+                         f"{model.input_hi.tolist()}]")
+    wx = _exact_weights(d, N)
+    w = np.array([float(v) for v in wx])
+    incumbents = [(np.asarray(s, dtype=float), f"seeds[{i}]") for i, s in enumerate(seeds)]
+    found = search(model, x, w, wx, incumbents=incumbents, polish=None, tol_abs=TOL, tol_rel=TOL,
+                   time_limit=time_limit, max_nodes=max_nodes, first=(u.copy(), u.copy()),
+                   cutoff=value + 2 * tie_tolerance, stop_below=value + tie_tolerance, warm=warm)
+    bound = round_down(found.bound)
+    return FirstInputCost(value=found.value, bound=bound, optimal=found.value <= value + tie_tolerance,
+                          worse=bound >= value + tie_tolerance, nodes=found.nodes, inputs=found.inputs)

@@ -3,7 +3,9 @@
 A paper's figure, or a local solver, shows a closed loop: its states and the
 inputs applied. It is the MPC closed loop ``mu_N`` (eq. (mpc_cl)) exactly when,
 at every state of the loop, the first input of *every* optimal plan of the
-horizon-``N`` problem is the loop's input. :func:`verify_closed_loop` checks
+horizon-``N`` problem is the loop's input; it is *an* MPC closed loop (the
+MPC with some choice among tied optima) when at every state the loop's input
+starts an optimal plan. :func:`verify_closed_loop` checks
 that with certified global optima (``solve_ocp(..., solver="global")``, the
 bound proven in exact arithmetic) and certified tie margins
 (:func:`~finite_empc.continuous.certify.first_input_margin`), one task per
@@ -31,20 +33,35 @@ Per step the verdict is:
   ``match`` of the candidate's, and every plan whose first input (one of the
   block's) is ``tie_distance`` away costs at least ``tie_tolerance`` more (the
   step is determined);
-* ``"differs"``: certified and determined, and the optimum's first input (an
-  input of the block) is more than ``tie_distance`` from the candidate's, so no
-  optimal plan starts with it: the MPC leaves the candidate loop here;
-* ``"undetermined"``: anything else (a gap above the tolerance, a margin not
-  proven, or a first input between ``match`` and ``tie_distance`` away).
+* ``"near-tie"``: the candidate's input starts an optimal plan, but other
+  optimal first inputs are not excluded: the optimum is certified and its
+  first input is within ``match`` of the candidate's, without the margin; or
+  the optimum starts elsewhere and a certified search with the first input
+  fixed to the candidate's
+  (:func:`~finite_empc.continuous.certify.first_input_cost`) finds a plan
+  within ``tie_tolerance`` of the optimum. An MPC with another tie-break may
+  leave the candidate loop here;
+* ``"differs"``: no optimal plan starts with the candidate's input: certified
+  and determined, and the optimum's first input (an input of the block) is
+  more than ``tie_distance`` from the candidate's; or that fixed-input search
+  proves every plan starting with it ``tie_tolerance`` above the optimum. The
+  MPC leaves the candidate loop here;
+* ``"undetermined"``: anything else (a gap above the tolerance; a margin not
+  proven or a first input between ``match`` and ``tie_distance`` away, where
+  the fixed-input search ends at its limits).
 
-The loop's verdict is that of its first step that does not agree:
-``"refuted"`` (a ``"differs"``) or ``"undetermined"``; ``"confirmed"`` when
-every step up to the cycle agrees (or every given step, if the candidate is
-not periodic: then only those steps are confirmed).
+The loop's verdict is that of its first step that neither agrees nor is a
+near-tie: ``"refuted"`` (a ``"differs"``) or ``"undetermined"``; else
+``"confirmed"`` when every step agrees, ``"consistent"`` when some are
+near-ties: the candidate is then *an* MPC closed loop (every input it applies
+starts an optimal plan), not proven the only one. Both cover every step up to
+the cycle (or every given step, if the candidate is not periodic: then only
+those steps).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -56,15 +73,15 @@ from ..errors import InfeasibleError
 from ._cycles import repeat
 from ._executor import run_tasks
 from ._nlp import check_model, default_seed, initial_state
-from .certify import DEFAULT_TIME_LIMIT, check_limits, first_input_margin, solve_global
+from .certify import DEFAULT_TIME_LIMIT, check_limits, first_input_cost, first_input_margin, solve_global
 from .model import ContinuousModel
 from .structure import require_structure
 
 __all__ = ["StepCheck", "LoopCheck", "verify_closed_loop"]
 
 #: Verdicts of a step and of a loop.
-STEP_VERDICTS = ("agrees", "differs", "undetermined")
-LOOP_VERDICTS = ("confirmed", "refuted", "undetermined")
+STEP_VERDICTS = ("agrees", "near-tie", "differs", "undetermined")
+LOOP_VERDICTS = ("confirmed", "consistent", "refuted", "undetermined")
 
 
 @dataclass(frozen=True)
@@ -94,10 +111,14 @@ class StepCheck:
     determined : bool
         ``margin >= tie_tolerance``.
     verdict : str
-        ``"agrees"``, ``"differs"`` or ``"undetermined"`` (see the module docstring).
+        ``"agrees"``, ``"near-tie"``, ``"differs"`` or ``"undetermined"`` (see the module docstring).
     nodes : int
-        Branch-and-bound nodes of the solve and the margin.
+        Branch-and-bound nodes of the solve, the margin and the fixed-input search.
     seconds : float
+    candidate_value, candidate_bound : float
+        The fixed-input search (:func:`~finite_empc.continuous.certify.first_input_cost`),
+        where it ran: the best plan found that starts with the candidate's
+        input, and the proven bound on all of them (NaN where it did not run).
     """
 
     step: int
@@ -113,6 +134,8 @@ class StepCheck:
     verdict: str
     nodes: int
     seconds: float
+    candidate_value: float = float("nan")
+    candidate_bound: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -132,9 +155,10 @@ class LoopCheck:
         both multiples of ``apply`` (None: the candidate is not periodic within
         its inputs; every input was checked).
     verdict : str
-        ``"confirmed"``, ``"refuted"`` or ``"undetermined"``.
+        ``"confirmed"``, ``"consistent"``, ``"refuted"`` or ``"undetermined"``.
     decided_at : int or None
-        The first step that does not agree (None if confirmed).
+        The first step that neither agrees nor is a near-tie (None if
+        confirmed or consistent).
     projection : float
         Largest change of a candidate input by the projection into the boxes.
     """
@@ -157,17 +181,28 @@ class LoopCheck:
         return max((s.gap for s in self.steps), default=0.0)
 
     @property
+    def near_ties(self) -> tuple:
+        """The steps whose verdict is ``"near-tie"`` (up to :attr:`decided_at`, where the loop's verdict is made)."""
+        end = math.inf if self.decided_at is None else self.decided_at
+        return tuple(s.step for s in self.steps if s.verdict == "near-tie" and s.step < end)
+
+    @property
     def least_margin(self) -> float:
         """The smallest proven margin over the checked steps."""
         return min((s.margin for s in self.steps), default=float("inf"))
 
     def summary(self) -> str:
         """One line: the verdict, where it was decided, gaps and margins."""
-        head = {"confirmed": "confirmed: the certified MPC applies the candidate's input at every step"
-                + (f" up to its cycle (period {self.period} from step {self.periodic_from})"
-                   if self.periodic_from is not None else
-                   f" of the {len(self.steps)} given" + (f" (solves of {self.apply} inputs each)" if self.apply > 1
-                                                         else "")),
+        where = (f" up to its cycle (period {self.period} from step {self.periodic_from})"
+                 if self.periodic_from is not None else
+                 f" of the {len(self.steps)} given" + (f" (solves of {self.apply} inputs each)" if self.apply > 1
+                                                       else ""))
+        ties = ", ".join(map(str, self.near_ties))
+        head = {"confirmed": "confirmed: the certified MPC applies the candidate's input at every step" + where,
+                "consistent": "consistent: the candidate's input starts a certified optimal plan at every step"
+                              + where + f"; near-tie{'s' if len(self.near_ties) > 1 else ''} at step"
+                              f"{'s' if len(self.near_ties) > 1 else ''} {ties} (other optimal inputs not excluded: the MPC "
+                              "loop is not proven unique)",
                 "refuted": f"refuted at step {self.decided_at}: the certified MPC applies another input there",
                 "undetermined": f"undetermined at step {self.decided_at}"}[self.verdict]
         return (f"{head}; {sum(s.certified for s in self.steps)} of {len(self.steps)} steps certified, worst gap "
@@ -195,15 +230,23 @@ def _check_step(args) -> StepCheck:
     tm = first_input_margin(model, x, N, d, first, options["tie_distance"], tie_tolerance=options["tie_tolerance"],
                             value=value, time_limit=options["time_limit"], warm=found)
     distance = float(np.abs(first - u).max())
-    if certified and tm.certified and distance <= options["match"]:
-        verdict = "agrees"
+    nodes, cost = found.nodes + tm.nodes, None
+    if certified and distance <= options["match"]:
+        verdict = "agrees" if tm.certified else "near-tie"
     elif certified and tm.certified and distance > options["tie_distance"]:
         verdict = "differs"
+    elif certified:  # the optimum starts elsewhere, and no margin says that the candidate's input is worse
+        cost = first_input_cost(model, x, N, d, u, value=value, tie_tolerance=options["tie_tolerance"], seeds=[seed],
+                                time_limit=options["time_limit"], warm=found)
+        nodes += cost.nodes
+        verdict = "near-tie" if cost.optimal else "differs" if cost.worse else "undetermined"
     else:
         verdict = "undetermined"
     return StepCheck(step=t, state=x, input=u, value=value, gap=gap, certified=certified, first_input=first.copy(),
                      distance=distance, margin=tm.margin, determined=tm.certified, verdict=verdict,
-                     nodes=found.nodes + tm.nodes, seconds=time.perf_counter() - t0)
+                     nodes=nodes, seconds=time.perf_counter() - t0,
+                     candidate_value=math.nan if cost is None else float(cost.value),
+                     candidate_bound=math.nan if cost is None else float(cost.bound))
 
 
 def verify_closed_loop(model: ContinuousModel, x0, horizon: int, discount, inputs, *, match: float = 1e-6,
@@ -321,8 +364,11 @@ def verify_closed_loop(model: ContinuousModel, x0, horizon: int, discount, input
     work = [(model, t, X[t].copy(), (Ua[t] if p == 1 else Ua[t:t + p]).copy(), ext[t:t + N].copy(), N, d, options)
             for t in range(0, T, p)]
     checks = tuple(run_tasks(_check_step, work, executor=executor, progress=progress))
-    bad = next((s for s in checks if s.verdict != "agrees"), None)
-    verdict = "confirmed" if bad is None else "refuted" if bad.verdict == "differs" else "undetermined"
+    bad = next((s for s in checks if s.verdict not in ("agrees", "near-tie")), None)
+    if bad is None:
+        verdict = "consistent" if any(s.verdict == "near-tie" for s in checks) else "confirmed"
+    else:
+        verdict = "refuted" if bad.verdict == "differs" else "undetermined"
     return LoopCheck(horizon=N, discount=d.name, states=X, inputs=Ua, steps=checks, periodic_from=periodic_from,
                      period=period, verdict=verdict, decided_at=None if bad is None else bad.step,
                      projection=projection, apply=p)

@@ -348,7 +348,20 @@ def certified_section(f: CertifiedStudy) -> tuple:
                      if c.periodic_from is not None else
                      f"the certified MPC applies the paper's input at each of the {len(c.steps)} states checked (the "
                      f"paper's loop does not repeat; later states not checked): confirms the paper there{claim}")
-        words = {"confirmed": confirmed,
+        ties = [st for st in c.steps if st.verdict == "near-tie"]
+        margins = ", ".join(f"{st.margin:.1e}" for st in ties)
+        far = max(st.distance for st in c.steps)
+        consistent = ((f"the paper's input starts a certified optimal plan at every state up to its cycle: the "
+                       f"paper's loop is an MPC loop{claim}" if c.periodic_from is not None else
+                       f"the paper's input starts a certified optimal plan at each of the {len(c.steps)} states "
+                       f"checked (the paper's loop does not repeat; later states not checked): the paper's loop is an "
+                       f"MPC loop there{claim}")
+                      + f", not proven the only one: near-tie{'s' if len(ties) > 1 else ''} at step"
+                      f"{'s' if len(ties) > 1 else ''} {', '.join(str(st.step) for st in ties)} (the proven margin"
+                      f"{'s' if len(ties) > 1 else ''} of plans {TIE_DISTANCE:g} away only {margins}), where an MPC "
+                      f"with another tie-break may leave it; at all {len(c.steps)} states the certified optimum's "
+                      f"first input is the paper's to {far:.1e}: confirms the paper")
+        words = {"confirmed": confirmed, "consistent": consistent,
                  "refuted": f"the certified MPC leaves the paper's loop at step {c.decided_at}: the paper's loop is not "
                             "the MPC's",
                  "undetermined": f"undetermined at step {c.decided_at}"}[c.verdict]
@@ -364,7 +377,6 @@ def certified_section(f: CertifiedStudy) -> tuple:
             words += f" ({'; '.join(why) or 'its first input between match and tie distance'})"
             if c.decided_at:
                 words += f"; the certified MPC applies the paper's input at steps 0..{c.decided_at - 1}"
-            far = max(st.distance for st in c.steps)
             if all(st.certified for st in c.steps) and far <= TIE_DISTANCE:
                 ties = ", ".join(str(st.step) for st in c.steps if st.verdict == "undetermined")
                 words += (f"; at all {len(c.steps)} states the certified optimum's first input is the paper's to "

@@ -229,6 +229,27 @@ def test_planted_tie_is_found_and_a_clear_choice_is_determined():
     assert only_u1.tie and not only_u1.certified  # the u_2 half-boxes still hold optimal plans
 
 
+def test_first_input_cost_tells_a_tied_input_from_a_worse_one():
+    """The plans that start with a fixed input: tied with the optimum (u_2 does not matter), or proven worse (u_1 5e-4
+    above the optimal -0.1 costs 0.1005^3 - 0.1^3 = 1.5e-5 more); bad inputs are named."""
+    from finite_empc.continuous.certify import first_input_cost
+
+    m, x0 = _tie_model(), [0.4, 0.3]
+    plan = solve_ocp(m, x0, 2, "undiscounted", solver="global")
+    tied = first_input_cost(m, x0, 2, "undiscounted", [-0.1, 0.07], value=plan.value, warm=plan)
+    assert tied.optimal and not tied.worse and tied.value <= plan.value + 1e-6
+    assert tied.inputs[0].tolist() == [-0.1, 0.07] and tied.bound <= tied.value
+    worse = first_input_cost(m, x0, 2, "undiscounted", [-0.0995, 0.0], value=plan.value)
+    assert worse.worse and not worse.optimal and worse.bound >= plan.value + 1e-6
+    assert worse.value == pytest.approx(0.4 ** 3 + 0.1005 ** 3, abs=1e-15)  # x_1(0)^3 + x_1(1)^3
+    block = first_input_cost(m, x0, 2, "undiscounted", [[-0.1, 0.0], [0.05, -0.1]], value=plan.value)
+    assert block.optimal  # the second input enters no stage cost of N = 2
+    with pytest.raises(ValueError, match="first: expected shape"):
+        first_input_cost(m, x0, 2, "undiscounted", [0.0], value=plan.value)
+    with pytest.raises(ValueError, match=r"first=\[0.2, 0.0\]: expected inside U"):
+        first_input_cost(m, x0, 2, "undiscounted", [0.2, 0.0], value=plan.value)
+
+
 def _free_last_model():
     from finite_empc.continuous.model import ContinuousModel
     from finite_empc.continuous.structure import LinearCubic

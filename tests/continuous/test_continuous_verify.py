@@ -1,5 +1,6 @@
 """Tests of finite_empc.continuous.verify_closed_loop: a candidate loop checked step by step against certified optima."""
 
+import math
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -39,6 +40,7 @@ def test_the_certified_loop_is_confirmed_and_each_step_is_an_independent_certifi
         plan = solve_ocp(osc, s.state, 4, "undiscounted", solver="global")
         assert plan.certified and abs(plan.value - s.value) <= 2e-9
         assert s.verdict == "agrees" and s.determined and s.distance <= 1e-6 and s.gap <= 1e-9
+        assert math.isnan(s.candidate_value) and math.isnan(s.candidate_bound)  # no fixed-input search needed
     assert "confirmed" in check.summary() and "of the 5 given" in check.summary()
 
 
@@ -62,12 +64,24 @@ def test_a_changed_input_is_refuted_where_it_changes(osc, threads):
     assert zero.verdict == "refuted" and zero.decided_at == 0
 
 
-def test_a_planted_tie_leaves_the_step_undetermined(threads):
-    m = _tie_model()  # u_1 = -0.1 is optimal, u_2 does not matter
-    check = verify_closed_loop(m, [0.4, 0.3], 2, "undiscounted", [[-0.1, 0.0]], executor=threads)
-    s = check.steps[0]
-    assert s.certified and not s.determined and s.verdict == "undetermined"
-    assert check.verdict == "undetermined" and check.decided_at == 0
+def test_a_planted_tie_makes_the_candidate_one_of_the_mpc_loops(threads):
+    """u_1 = -0.1 is optimal and u_2 does not matter: no margin separates the optimal first inputs, so a candidate
+    that applies one of them is consistent (an MPC loop, not the only one), not confirmed; one that does not is
+    refuted by the search with its first input fixed, even within the tie distance of an optimal one."""
+    m = _tie_model()
+    for u2 in (0.0, 0.05):  # the optimum found starts within match of the first, 0.003 from the second
+        check = verify_closed_loop(m, [0.4, 0.3], 2, "undiscounted", [[-0.1, u2]], executor=threads)
+        s = check.steps[0]
+        assert s.certified and not s.determined and s.verdict == "near-tie"
+        assert check.verdict == "consistent" and check.decided_at is None and check.near_ties == (0,)
+        assert "consistent" in check.summary() and "near-tie at step 0" in check.summary()
+        if s.distance > 1e-6:  # the fixed-input search ran: a plan starting with the candidate's input, tied
+            assert s.candidate_value <= s.value + 1e-6 and s.candidate_bound <= s.candidate_value
+    for u1 in (0.0, -0.0995):  # 0.1 and 5e-4 from the optimal u_1: x_1(1)^3 costs 0.007 and 1.5e-5 more
+        check = verify_closed_loop(m, [0.4, 0.3], 2, "undiscounted", [[u1, 0.0]], executor=threads)
+        s = check.steps[0]
+        assert s.certified and not s.determined and s.verdict == "differs"
+        assert s.candidate_bound >= s.value + 1e-6 and check.verdict == "refuted" and check.decided_at == 0
 
 
 def test_candidate_inputs_are_projected_into_the_box(osc, threads):
@@ -136,13 +150,18 @@ def test_a_p_step_loop_is_checked_per_solve_with_its_whole_block(osc, threads):
     assert [s.step for s in one.steps][:2] == [0, 1] and one.apply == 1
 
 
-def test_a_free_last_input_of_the_block_leaves_p_step_mpc_undetermined(osc, threads):
+def test_a_free_last_input_of_the_block_makes_p_step_mpc_set_valued(osc, threads):
     """With apply = N the block's last input u(N-1) enters no stage cost (only x(N), which costs nothing): the p-step
-    MPC is set-valued, which only the block margin sees; the first-input check (apply = 1) of the same state decides."""
+    MPC is set-valued, which only the block margin sees (the candidate applies one of its blocks: consistent, not
+    confirmed); the first-input check (apply = 1) of the same state decides."""
     plan = solve_ocp(osc, "x0^1", 3, "undiscounted", solver="global")
     block = verify_closed_loop(osc, "x0^1", 3, "undiscounted", plan.inputs, apply=3, executor=threads)
     s = block.steps[0]
-    assert s.certified and not s.determined and block.verdict == "undetermined" and block.decided_at == 0
+    assert s.certified and not s.determined and s.verdict == "near-tie"
+    assert block.verdict == "consistent" and block.decided_at is None and block.near_ties == (0,)
+    other = plan.inputs.copy()
+    other[2] = -other[2] if np.abs(other[2]).max() > 0.01 else [0.1, 0.1]  # another last input: as good
+    assert verify_closed_loop(osc, "x0^1", 3, "undiscounted", other, apply=3, executor=threads).verdict == "consistent"
     first = verify_closed_loop(osc, "x0^1", 3, "undiscounted", plan.inputs[:1], executor=threads)
     assert first.steps[0].determined and first.verdict == "confirmed"
 
