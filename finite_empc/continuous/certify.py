@@ -300,7 +300,9 @@ def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie
     if value is None:
         solved = solve_global(model, x, N, d, entries, tol=tol, max_iter=max_iter, time_limit=time_limit,
                               max_nodes=max_nodes)
-        value, warm = solved[2], solved[7] if warm is None else warm
+        value = solved[2]
+        if warm is None:
+            warm = solved[7]  # the optimum's search: the half-boxes start from its tree
     bounds, nodes, tie, alternative = [], 0, False, None
     rows = ref if block else ref[None, :]
     for k, i, side in ((k, i, side) for k in range(len(rows)) for i in range(model.input_dim) for side in (+1, -1)):
