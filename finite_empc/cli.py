@@ -389,7 +389,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="also certified continuous closed loops of Figs. 'aap', 'tp' and 'ss' and certified l^p for "
                         "p = 1..14, 16..19 (global optima proven in exact arithmetic; about 25 minutes)")
     p.add_argument("--certify-long", action="store_true",
-                   help="--certify, certified l^15 and the disputed loops that take longer (undiscounted N = 20, "
+                   help="--certify, certified l^15, l^20 and the disputed loops that take longer (undiscounted N = 20, "
                         "23: about 7 and 8 minutes on one core; the whole run about 33 minutes)")
     p.set_defaults(run=_paper)
 

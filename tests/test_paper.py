@@ -314,13 +314,15 @@ def test_certified_report_on_a_fig_ss_loop_that_does_not_repeat():
 
 
 def test_certify_long_adds_the_long_periods_with_their_own_time_limit():
-    """--certify-long also certifies l^15, which needs more than the 240 s and 100,000 nodes of the other periods."""
+    """--certify-long also certifies l^15 and l^20, which need more than the 240 s and 100,000 nodes of the other
+    periods."""
     from finite_empc.paper.oscillator import PERIOD_LIMITS, PERIOD_TIME_LIMIT
     from finite_empc.paper.run import CERTIFY_LONG_PERIODS, CERTIFY_PERIODS, certified_periods
 
     assert certified_periods(False) == CERTIFY_PERIODS and 15 not in CERTIFY_PERIODS
-    assert certified_periods(True) == tuple(range(1, 20)) and CERTIFY_LONG_PERIODS == (15,)
+    assert certified_periods(True) == tuple(range(1, 21)) and CERTIFY_LONG_PERIODS == (15, 20)
     assert PERIOD_LIMITS[15][0] > PERIOD_TIME_LIMIT and PERIOD_LIMITS[15][1] > 100_000  # 100,000 nodes: gap 3.8e-4
+    assert PERIOD_LIMITS[20][0] > 1108 and PERIOD_LIMITS[20][1] > 352_005  # certified there in session 17
 
 
 def test_certify_long_needs_certify(tmp_path):

@@ -52,8 +52,10 @@ PERIOD_TIME_LIMIT = 240.0
 #: ... except at these periods (``--certify-long``, :data:`finite_empc.paper.run.CERTIFY_LONG_PERIODS`), which get
 #: ``(seconds, nodes)`` instead of PERIOD_TIME_LIMIT and 100,000 nodes: p = 15 ended at gap 3.0e-3 after 180 s
 #: (session 11); in session 16, with the other core busy, it ended at 100,001 nodes and gap 3.8e-4 after 245 s, and
-#: with 400,000 nodes allowed it was certified in 280 s (gap 4.2e-10).
-PERIOD_LIMITS = {15: (900.0, 400_000)}
+#: with 400,000 nodes allowed it was certified in 280 s (gap 4.2e-10). p = 20 ended at gap 1.5e-2 after 180 s
+#: (session 11); in session 17 it was certified in 1,108 s with 352,005 nodes (gap 4.7e-10, peak 5.0 GB; the test
+#: suite ran beside it for 5 of those minutes).
+PERIOD_LIMITS = {15: (900.0, 400_000), 20: (2400.0, 1_000_000)}
 
 
 def wait_or_leave(system, solution, i: int, N: int):

@@ -57,9 +57,10 @@ QUALITY = {
 #: (session 11, warm-started node LPs, limit 180 s, both cores busy): p = 16, 17, 19 certified in 144-188 s; p = 15
 #: and 20 ended at gaps 3.0e-3 and 1.5e-2, so they are left to the local values.
 CERTIFY_PERIODS = (*range(1, 15), 16, 17, 18, 19)
-#: ... and with ``certify_long`` also these, the periods of its own limits (p = 15: certified in 280 s in session 16, beyond the 240 s of
-#: :data:`finite_empc.paper.oscillator.PERIOD_TIME_LIMIT` and 100,000 nodes; it gets
-#: :data:`~finite_empc.paper.oscillator.PERIOD_LIMITS`).
+#: ... and with ``certify_long`` also these, the periods of their own limits
+#: (:data:`~finite_empc.paper.oscillator.PERIOD_LIMITS`): p = 15 (certified in 280 s in session 16) and p = 20
+#: (1,108 s, session 17) need more than the 240 s of :data:`finite_empc.paper.oscillator.PERIOD_TIME_LIMIT` and
+#: 100,000 nodes.
 CERTIFY_LONG_PERIODS = tuple(sorted(PERIOD_LIMITS))
 
 
@@ -207,7 +208,7 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         session 16 on 2 cores: 25 min 24 s, peak 3.0 GB (the ``x0^3`` check
         6.6 min of it; 20 min 53 s and 0.96 GB without it).
     certify_long : bool
-        With ``certify``: also the certified ``l^15``
+        With ``certify``: also the certified ``l^15`` and ``l^20``
         (:data:`CERTIFY_LONG_PERIODS`) and the disputed loops that take longer
         (:data:`finite_empc.paper.certified.LONG_RUN_HORIZONS`; undiscounted
         N = 20 and 23 took 394 s and 469 s on one core in session 16, the
