@@ -390,7 +390,7 @@ def _parser() -> argparse.ArgumentParser:
                         "p = 1..14, 16..19 (global optima proven in exact arithmetic; about 25 minutes)")
     p.add_argument("--certify-long", action="store_true",
                    help="--certify, certified l^15, l^20 and the disputed loops that take longer (undiscounted N = 20, "
-                        "23: about 7 and 8 minutes on one core; the whole run about 33 minutes)")
+                        "23: about 7 and 9 minutes on one core, l^20 about 17; the whole run about 47 minutes)")
     p.set_defaults(run=_paper)
 
     p = sub.add_parser("demo", help="the motivating example, exactly")

@@ -74,7 +74,8 @@ MOVING_HORIZONS = {"linear": (15, 16), "pstep": tuple(range(15, 21)), "undiscoun
 #: ``--certify-long`` (their searches get LONG_TIME_LIMIT). Measured (session 13, one core, beside other work):
 #: undiscounted N = 20 in 766 s (a complete tie tree of 7 branches), N = 23 in 1137 s (one near-tie, 2 distinct J^tr
 #: 2e-7 apart); both confirm the refined local loop, not the paper. Session 16 (tie margins from the optimum's tree):
-#: 394 s and 469 s, the same tie trees; the --certify-long run 32 min 40 s.
+#: 394 s and 469 s, the same tie trees; the --certify-long run 32 min 40 s (session 17, with l^20: 443 s and 540 s,
+#: the run 47 min 12 s).
 LONG_RUN_HORIZONS = {"undiscounted": (20, 23)}
 #: The paper's J^tr agrees with a certified one within this, relative (it prints 4 significant digits).
 PAPER_PRECISION = 5e-4

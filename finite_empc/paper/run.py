@@ -212,7 +212,8 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         (:data:`CERTIFY_LONG_PERIODS`) and the disputed loops that take longer
         (:data:`finite_empc.paper.certified.LONG_RUN_HORIZONS`; undiscounted
         N = 20 and 23 took 394 s and 469 s on one core in session 16, the
-        whole run 32 min 40 s).
+        whole run 32 min 40 s; in session 17, with ``l^20`` (1,034 s in the
+        run), 47 min 12 s and 5.0 GB).
 
     Returns
     -------
