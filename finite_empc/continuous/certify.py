@@ -37,7 +37,8 @@ from ._nlp import default_seed, initial_state, solve_local
 from .certificate import exact_states, plan_value
 from .structure import require_structure
 
-__all__ = ["check_limits", "first_input_margin", "TieMargin", "first_input_cost", "FirstInputCost", "solve_global", "exact_plan", "round_down", "round_up", "TOL", "DEFAULT_TIME_LIMIT"]
+__all__ = ["check_limits", "first_input_margin", "TieMargin", "first_input_cost", "FirstInputCost", "solve_global",
+           "exact_plan", "round_down", "round_up", "TOL", "DEFAULT_TIME_LIMIT"]
 
 #: Default absolute and relative gap of a certified plan.
 TOL = 1e-9

@@ -197,12 +197,12 @@ class LoopCheck:
                  if self.periodic_from is not None else
                  f" of the {len(self.steps)} given" + (f" (solves of {self.apply} inputs each)" if self.apply > 1
                                                        else ""))
-        ties = ", ".join(map(str, self.near_ties))
+        many = "s" if len(self.near_ties) > 1 else ""
+        ties = f"near-tie{many} at step{many} {', '.join(map(str, self.near_ties))}"
         head = {"confirmed": "confirmed: the certified MPC applies the candidate's input at every step" + where,
                 "consistent": "consistent: the candidate's input starts a certified optimal plan at every step"
-                              + where + f"; near-tie{'s' if len(self.near_ties) > 1 else ''} at step"
-                              f"{'s' if len(self.near_ties) > 1 else ''} {ties} (other optimal inputs not excluded: the MPC "
-                              "loop is not proven unique)",
+                              + where + f"; {ties} (other optimal inputs not excluded: the MPC loop is not proven "
+                              "unique)",
                 "refuted": f"refuted at step {self.decided_at}: the certified MPC applies another input there",
                 "undetermined": f"undetermined at step {self.decided_at}"}[self.verdict]
         return (f"{head}; {sum(s.certified for s in self.steps)} of {len(self.steps)} steps certified, worst gap "
