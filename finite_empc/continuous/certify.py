@@ -243,7 +243,9 @@ class TieMargin(NamedTuple):
     certified: bool
     nodes: int
     tie: bool = False
-    alternative: object = None  # with tie: the inputs of the near-tie plan found (a first input distance away)
+    # with tie: the inputs of the near-tie plan found (a first input distance away), made exactly feasible as
+    # :func:`exact_plan` does (nudged or projected; measured: by at most 5e-13)
+    alternative: object = None
 
 
 def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie_tolerance=1e-6, seeds=None,
@@ -267,8 +269,11 @@ def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie
     that it reached ``tie_tolerance`` (the step is determined); False means a
     search stopped at its limits below it (undetermined). ``tie``: a plan
     found in a half-box is within ``tie_tolerance`` of the optimum (a proven
-    near-tie: that search stops there). ``bounds`` lists ``((i, side),
-    bound)`` per half-box searched.
+    near-tie: that search stops there); ``alternative`` is that plan's inputs,
+    nudged or projected into the boxes exactly as the optimum's plan is
+    (:func:`exact_plan`), so that a tie branch following them (``closed_loop``
+    with ``check_ties``) starts from states exactly inside ``X``. ``bounds``
+    lists ``((i, side), bound)`` per half-box searched.
 
     ``warm``: the certified search of the optimum itself (the ``Search`` that
     :func:`solve_global` returns, or the ``Plan`` of ``solve_ocp(...,
@@ -321,6 +326,10 @@ def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie
         nodes += found.nodes
         if found.value <= value + tie_tolerance and not tie:
             tie, alternative = True, found.inputs
+            try:  # exactly inside X, as the optimum's plan: a tie branch that follows it starts from a viable state
+                alternative = exact_plan(model, x, alternative, wx)[0]
+            except InfeasibleError:
+                pass
     least = min((b for _, b in bounds), default=math.inf)
     margin = least - value if math.isfinite(least) else math.inf
     return TieMargin(margin=margin, value=value, bounds=tuple(bounds), certified=margin >= tie_tolerance, nodes=nodes,

@@ -287,8 +287,10 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
         try:
             tree = _branch(model, X, U, records, t, start, alternative, {**kw, "follow_ties": budget}, (ls, period))
         except InfeasibleError:
-            # measured once (p*-step N = 7, a branch's state 6e-17 from where every input leaves X, in exact
-            # arithmetic): the branch cannot be followed; the tree stays incomplete, the loop itself stands
+            # a branch from a state that admits no exactly feasible plan cannot be followed: the tree stays
+            # incomplete, the loop itself stands (measured once before session 17, at p*-step N = 7, when the
+            # near-tie plan was applied as found: a state 6e-17 from where every input leaves X in exact arithmetic;
+            # first_input_margin now makes that plan exactly feasible first)
             unfollowed += 1
             continue
         budget -= len(tree) - 1

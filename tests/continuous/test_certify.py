@@ -484,6 +484,26 @@ def test_a_tie_branch_that_cannot_be_followed_leaves_the_tree_incomplete(monkeyp
     np.testing.assert_array_equal(cut.states, full.states)
 
 
+def test_a_near_tie_plan_on_the_box_edge_is_followed_from_an_exact_plan(osc):
+    """p*-step MPC at N = 7 from x0^1 (the paper run's settings): its near-tie plans ride x_1 = -1, where the optimal
+    orbit touches X. Applied as the search found them, one branch reached a state 6e-17 outside what X allows one
+    step later, and the tie tree stayed incomplete (sessions 13-16); the margin's alternative is now made exactly
+    feasible first (as the optimum's plan is), and the whole tree is followed."""
+    from finite_empc.continuous import closed_loop
+    from finite_empc.continuous.certificate import plan_value
+    from finite_empc.continuous.certify import first_input_margin
+
+    cl = closed_loop(osc, "x0^1", 7, "undiscounted", 36, apply=6, solver="global", check_ties=True, tie_distance=1e-3,
+                     tie_tolerance=1e-6, stop_periodic=1e-10, l_star=-0.2056156787, shift=True, follow_ties=128)
+    assert cl.undetermined == [12, 18, 24] and cl.tie_tree_complete and len(cl.branches) == 4
+    values = sorted({round(b.transient_performance(25, 6), 6) for b in (cl, *cl.branches)})
+    assert values == [1.50231, 1.502835, 1.50299, 1.503444]  # the paper's 1.503916 is 3.1e-4 (relative) from the last
+    t = cl.undetermined[1]
+    tm = first_input_margin(osc, cl.states[t], 7, "undiscounted", cl.inputs[t:t + 6], 1e-3)
+    boxes = (osc.state_lo, osc.state_hi, osc.input_lo, osc.input_hi)
+    assert tm.tie and plan_value(osc.structure, cl.states[t], tm.alternative, [1] * 7, boxes)[1] == 0  # undiscounted
+
+
 def test_the_tie_tree_forks_again_until_complete(osc):
     """LDE N = 4 from x0^1: the near-tie branches have near-ties of their own; a budget of 32 follows them all."""
     from finite_empc.continuous import closed_loop
