@@ -234,6 +234,14 @@ def solve_global(model, x, N, discount, entries, *, tol, max_iter, gap_abs=TOL, 
             bool(certified), found.certificate, found, projection, status)
 
 
+def _tie_search(model, x, w, wx, first, value, tie_tolerance, time_limit, max_nodes, warm, incumbents=()):
+    """The certified search over the plans whose first input lies in the box ``first``, only as far as a tie
+    question needs: it stops at a plan within ``tie_tolerance`` of ``value`` and closes nodes at twice that."""
+    return search(model, x, w, wx, incumbents=list(incumbents), polish=None, tol_abs=TOL, tol_rel=TOL,
+                  time_limit=time_limit, max_nodes=max_nodes, first=first, cutoff=value + 2 * tie_tolerance,
+                  stop_below=value + tie_tolerance, warm=warm)
+
+
 class TieMargin(NamedTuple):
     """How far the certified optimum's first input is from a tie; see :func:`first_input_margin`."""
 
@@ -319,9 +327,8 @@ def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie
             hi[k, i] = rows[k, i] - distance
         if lo[k, i] > hi[k, i]:
             continue  # this half-box misses U
-        found = search(model, x, w, wx, incumbents=[], polish=None, tol_abs=TOL, tol_rel=TOL,
-                       time_limit=time_limit, max_nodes=max_nodes, first=(lo, hi) if block else (lo[0], hi[0]),
-                       cutoff=value + 2 * tie_tolerance, stop_below=value + tie_tolerance, warm=warm)
+        found = _tie_search(model, x, w, wx, (lo, hi) if block else (lo[0], hi[0]), value, tie_tolerance,
+                            time_limit, max_nodes, warm)
         bounds.append(((k, i, side) if block else (i, side), round_down(found.bound)))
         nodes += found.nodes
         if found.value <= value + tie_tolerance and not tie:
@@ -377,9 +384,8 @@ def first_input_cost(model, x0, horizon, discount, first, *, value, tie_toleranc
     wx = _exact_weights(d, N)
     w = np.array([float(v) for v in wx])
     incumbents = [(np.asarray(s, dtype=float), f"seeds[{i}]") for i, s in enumerate(seeds)]
-    found = search(model, x, w, wx, incumbents=incumbents, polish=None, tol_abs=TOL, tol_rel=TOL,
-                   time_limit=time_limit, max_nodes=max_nodes, first=(u.copy(), u.copy()),
-                   cutoff=value + 2 * tie_tolerance, stop_below=value + tie_tolerance, warm=warm)
+    found = _tie_search(model, x, w, wx, (u.copy(), u.copy()), value, tie_tolerance, time_limit, max_nodes, warm,
+                        incumbents)
     bound = round_down(found.bound)
     return FirstInputCost(value=found.value, bound=bound, optimal=found.value <= value + tie_tolerance,
                           worse=bound >= value + tie_tolerance, nodes=found.nodes, inputs=found.inputs)

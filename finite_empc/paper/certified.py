@@ -350,6 +350,7 @@ def certified_section(f: CertifiedStudy) -> tuple:
                      f"the certified MPC applies the paper's input at each of the {len(c.steps)} states checked (the "
                      f"paper's loop does not repeat; later states not checked): confirms the paper there{claim}")
         ties = [st for st in c.steps if st.verdict == "near-tie"]
+        many = "s" if len(ties) > 1 else ""
         margins = ", ".join(f"{st.margin:.1e}" for st in ties)
         far = max(st.distance for st in c.steps)
         consistent = ((f"the paper's input starts a certified optimal plan at every state up to its cycle: the "
@@ -357,9 +358,9 @@ def certified_section(f: CertifiedStudy) -> tuple:
                        f"the paper's input starts a certified optimal plan at each of the {len(c.steps)} states "
                        f"checked (the paper's loop does not repeat; later states not checked): the paper's loop is an "
                        f"MPC loop there{claim}")
-                      + f", not proven the only one: near-tie{'s' if len(ties) > 1 else ''} at step"
-                      f"{'s' if len(ties) > 1 else ''} {', '.join(str(st.step) for st in ties)} (the proven margin"
-                      f"{'s' if len(ties) > 1 else ''} of plans {TIE_DISTANCE:g} away only {margins}), where an MPC "
+                      + f", not proven the only one: near-tie{many} at step{many} "
+                      f"{', '.join(str(st.step) for st in ties)} (the proven margin{many} of plans {TIE_DISTANCE:g} "
+                      f"away only {margins}), where an MPC "
                       f"with another tie-break may leave it; at all {len(c.steps)} states the certified optimum's "
                       f"first input is the paper's to {far:.1e}: confirms the paper")
         words = {"confirmed": confirmed, "consistent": consistent,
@@ -379,9 +380,9 @@ def certified_section(f: CertifiedStudy) -> tuple:
             if c.decided_at:
                 words += f"; the certified MPC applies the paper's input at steps 0..{c.decided_at - 1}"
             if all(st.certified for st in c.steps) and far <= TIE_DISTANCE:
-                ties = ", ".join(str(st.step) for st in c.steps if st.verdict == "undetermined")
+                open_steps = ", ".join(str(st.step) for st in c.steps if st.verdict == "undetermined")
                 words += (f"; at all {len(c.steps)} states the certified optimum's first input is the paper's to "
-                          f"{far:.1e} (undetermined steps {ties})")
+                          f"{far:.1e} (undetermined steps {open_steps})")
         x0 = c.states[0]
         named = oscillator_initial_states().get(start)
         off = float(np.abs(x0 - named).max()) if named is not None else 0.0
