@@ -72,6 +72,22 @@ def _exact_weights(discount, N):
     return [Fraction(v) for v in w]
 
 
+def _weights(discount, N):
+    """``(exact, float)``: the weights as Fractions (checked ``>= 0``) and as a float array."""
+    wx = _exact_weights(discount, N)
+    return wx, np.array([float(v) for v in wx])
+
+
+def _first_inputs(model, name, value, N):
+    """``value`` as a first input ``(m,)`` or a block of first inputs ``(K, m)``, ``1 <= K <= N`` (a ValueError
+    naming ``name`` otherwise)."""
+    a = np.asarray(value, dtype=float)
+    if a.shape != (model.input_dim,) and not (a.ndim == 2 and a.shape[1] == model.input_dim and 1 <= len(a) <= N):
+        raise ValueError(f"{name}: expected shape ({model.input_dim},) or (K, {model.input_dim}) with "
+                         f"1 <= K <= {N}, got {a.shape}")
+    return a
+
+
 def _project(model, x0, u, margin):
     """Inputs within ``max |u' - u|`` of ``u`` whose simulated states stay ``margin`` inside ``X`` (an LP)."""
     from scipy.optimize import linprog
@@ -188,8 +204,7 @@ def solve_global(model, x, N, discount, entries, *, tol, max_iter, gap_abs=TOL, 
     """The certified solve: ``(inputs, states, value, bound, gap, certified, certificate, search, projection, status)``."""
     require_structure(model)
     check_limits(time_limit, gap_abs, gap_rel)
-    wx = _exact_weights(discount, N)
-    w = np.array([float(v) for v in wx])
+    wx, w = _weights(discount, N)
     incumbents, status = [], "no local plan"
     try:
         r = solve_local(model, x, N, w, entries, tol, max_iter)
@@ -300,15 +315,11 @@ def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie
     d = as_discount(discount)
     x = initial_state(model, x0)
     N = int(horizon)
-    ref = np.asarray(reference, dtype=float)
+    ref = _first_inputs(model, "reference", reference, N)
     block = ref.ndim == 2
-    if ref.shape != (model.input_dim,) and not (block and ref.shape[1] == model.input_dim and 1 <= len(ref) <= N):
-        raise ValueError(f"reference: expected shape ({model.input_dim},) or (K, {model.input_dim}) with "
-                         f"1 <= K <= {N}, got {ref.shape}")
     if not (isinstance(distance, (int, float)) and distance > 0):
         raise ValueError(f"distance={distance!r}: expected a number > 0")
-    wx = _exact_weights(d, N)
-    w = np.array([float(v) for v in wx])
+    wx, w = _weights(d, N)
     entries = [("default seed", s, True) for s in default_seed(model, N)] if seeds is None else \
         [(f"seeds[{i}]", s, False) for i, s in enumerate(seeds)]
     if value is None:
@@ -374,15 +385,11 @@ def first_input_cost(model, x0, horizon, discount, first, *, value, tie_toleranc
     d = as_discount(discount)
     x = initial_state(model, x0)
     N = int(horizon)
-    u = np.asarray(first, dtype=float)
-    if u.shape != (model.input_dim,) and not (u.ndim == 2 and u.shape[1] == model.input_dim and 1 <= len(u) <= N):
-        raise ValueError(f"first: expected shape ({model.input_dim},) or (K, {model.input_dim}) with 1 <= K <= {N}, "
-                         f"got {u.shape}")
+    u = _first_inputs(model, "first", first, N)
     if np.any(u < model.input_lo) or np.any(u > model.input_hi):
         raise ValueError(f"first={u.tolist()}: expected inside U = [{model.input_lo.tolist()}, "
                          f"{model.input_hi.tolist()}]")
-    wx = _exact_weights(d, N)
-    w = np.array([float(v) for v in wx])
+    wx, w = _weights(d, N)
     incumbents = [(np.asarray(s, dtype=float), f"seeds[{i}]") for i, s in enumerate(seeds)]
     found = _tie_search(model, x, w, wx, (u.copy(), u.copy()), value, tie_tolerance, time_limit, max_nodes, warm,
                         incumbents)
