@@ -75,6 +75,12 @@ def _leaf(P, cuts, lam, nu, bound):
     return leaf
 
 
+def _forget(leaf):
+    """Drop what only a leaf's children or a warm search would use (``_all``, ``_basis``): the leaf is closed."""
+    leaf.__dict__.pop("_all", None)
+    leaf.__dict__.pop("_basis", None)
+
+
 def _box_leaf(P, lo_k, hi_k, solves):
     """A node whose LPs all failed: a leaf with zero duals, whose bound is that of the box alone (``sum_k w_k scale
     lo_k^3``; valid and weak), branched on its widest interval next. Its bound is proven as any other."""
@@ -264,9 +270,12 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
         heap = [] if u is None and not math.isfinite(min(best_value, cutoff)) else [(value, 0, 0, lo, hi, xj, gaps)]
         count = 1
     complete = True
+    # a lap's tree is never a warm start (_warm_leaves), so its closed leaves need not keep what children would use
+    forget = _forget if P.periodic else (lambda leaf: None)
     while heap:
         value, _, i, lo_i, hi_i, xj, gaps = heapq.heappop(heap)
         if closed(value):
+            forget(nodes[i])
             continue  # closed: stays a leaf
         if count >= max_nodes or time.perf_counter() - t_start > time_limit or best_value <= stop_below:
             complete = False
@@ -288,6 +297,7 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
         if not np.isfinite(score[t]) or score[t] <= 0:
             t = int(np.argmax(width))
         if width[t] <= 1e-13 * max(1.0, abs(lo_i[t])):
+            forget(nodes[i])
             continue  # nothing left to split: the node stays a leaf (its bound is reported as proven)
         point = _split_point(P, t, lo_i[t], hi_i[t], xj[t], best_x, room())
         kids, parent_cuts = [], getattr(nodes[i], "_all", None)
@@ -304,6 +314,8 @@ def search(model, x0, w, weights_exact, *, incumbents, polish, tol_abs, tol_rel,
                 offer(cu, "LP relaxation")
             if cu is not None or math.isfinite(min(best_value, cutoff)):  # infeasible nodes: split only below a plan
                 heapq.heappush(heap, (v, count, len(nodes) - 1, clo, chi, cx, cg))
+            else:
+                forget(leaf)
         nodes[i] = Split(k=int(P.ks[t]), point=point, left=kids[0], right=kids[1])
     draft = Certificate(A=s.A, B=s.B, coordinate=s.coordinate, scale=s.scale, state_lo=model.state_lo,
                         state_hi=model.state_hi, input_lo=model.input_lo, input_hi=model.input_hi, x0=P.x0,

@@ -237,7 +237,7 @@ class Relaxation:
     def final_basis(self, cuts) -> Start:
         """The persistent model's state after a node's last LP, for its children (:meth:`_from_parent`)."""
         pos = self.row_pos
-        return Start(cuts, pos.astype(np.int32), self.lp.basis(), cuts.key_array()[pos[pos >= 0]].tolist())
+        return Start(cuts, pos.astype(np.int32), self.lp.basis())
 
     def _from_parent(self, start: Start, cuts):
         """How a node's first LP starts from its parent's last one: ``(restore, delete, row_pos, new)``, the
@@ -252,7 +252,8 @@ class Relaxation:
         restore = ((np.arange(0, 2 * len(order) + 1, 2), indices, data), b[order], start.basis)
         cut = np.flatnonzero(pos >= 0)
         where = {k: i for i, k in enumerate(cuts.key_array().tolist())}  # key bytes -> the node's CutSet row
-        child = np.fromiter((where.get(k, -1) for k in start.keys), dtype=np.intp, count=len(cut))
+        keys = parent.key_array()[pos[cut]].tolist()  # the parent's CutSet is final once its basis is taken
+        child = np.fromiter((where.get(k, -1) for k in keys), dtype=np.intp, count=len(cut))
         stays = child >= 0
         delete = cut[~stays]
         mapped = pos.copy()
@@ -363,9 +364,10 @@ class Relaxation:
 
 class Start(NamedTuple):
     """What a child needs to start from its parent's last LP: the parent's CutSet, the CutSet row of each of the
-    persistent model's cut rows (``-1 - i``: phase row ``i``), the final ``HighsBasis`` and the cut rows' keys."""
+    persistent model's cut rows (``-1 - i``: phase row ``i``) and the final ``HighsBasis``. (The cut rows' keys,
+    which match the parent's rows to the child's, are taken from the CutSet when a child starts: stored per node,
+    they were a quarter of the search's memory.)"""
 
     cuts: CutSet
     row_pos: np.ndarray
     basis: object
-    keys: list              # the key bytes (``CutSet.key_array``) of the model's cut rows, in the model's order

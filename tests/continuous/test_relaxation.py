@@ -35,7 +35,8 @@ def test_a_child_started_from_its_parent_solves_its_own_lp(osc, periodic):
     rng = np.random.default_rng(1)
     lo, hi = _bnb._root(warm)
     _, leaf, *_ = _bnb._node(warm, lo, hi, None)
-    assert leaf._basis is not None and len(leaf._basis.keys) == int(np.sum(leaf._basis.row_pos >= 0))
+    assert leaf._basis is not None and leaf._basis.cuts is leaf._all
+    assert sorted(leaf._basis.row_pos[leaf._basis.row_pos >= 0].tolist()) == list(range(len(leaf._all)))
     checked = 0
     for clo, chi in _children(warm, lo, hi, rng, 6):
         _bnb._node(warm, *_bnb._root(warm), None)  # the model's last LP is another node's, not the parent's
@@ -49,3 +50,19 @@ def test_a_child_started_from_its_parent_solves_its_own_lp(osc, periodic):
             list(range(len(cuts))) + [-1 - i for i in range(warm.phase_rows)])
         checked += 1
     assert checked == 6
+
+
+def test_closed_leaves_of_a_lap_drop_what_only_children_and_warm_searches_use(osc):
+    """A lap's tree is never a warm start, so its closed leaves keep only their proof (the cut set and basis that
+    children start from are dropped: about half of a lap search's memory); a horizon problem's leaves keep them for
+    the warm searches of the tie margins."""
+    from finite_empc.continuous import optimal_periodic_orbit, solve_ocp
+    from finite_empc.continuous.certificate import Leaf
+
+    lap = optimal_periodic_orbit(osc, 5, solver="global")
+    leaves = [n for n in lap.certificate.nodes if isinstance(n, Leaf)]
+    assert lap.certified and len(leaves) > 1
+    assert not any(hasattr(n, "_all") or hasattr(n, "_basis") for n in leaves)
+    plan = solve_ocp(osc, "x0^1", 6, "undiscounted", solver="global")
+    leaves = [n for n in plan.certificate.nodes if isinstance(n, Leaf)]
+    assert plan.certified and len(leaves) > 1 and all(hasattr(n, "_all") for n in leaves)
