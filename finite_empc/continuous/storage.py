@@ -37,11 +37,16 @@ from .certificate import exact_orbit
 from .certify import round_down, round_up
 from .structure import require_structure
 
-__all__ = ["ContinuousStorage", "storage_function", "check_storage", "oscillator_storage_coefficients"]
+__all__ = ["ContinuousStorage", "storage_function", "check_storage", "oscillator_storage_coefficients",
+           "OSCILLATOR_STORAGE_TOLERANCE"]
 
 #: Samples drawn per cutting-plane round, and the cap of the squared scaled orbit distance in the margin rows.
 SAMPLES = 200_000
 DISTANCE_CAP = 0.0025
+#: The ``tolerance`` to prove :func:`oscillator_storage_coefficients` with (``c`` = the orbit's mean minus half of
+#: it). They were fitted at ``5e-11`` (session 19); proven at ``1e-10`` they leave room for a lap whose exact mean
+#: lies a few ``1e-11`` above the optimal one (measured: the proof fails at ``5e-11`` from such a lap).
+OSCILLATOR_STORAGE_TOLERANCE = 1e-10
 
 
 @dataclass(frozen=True)
@@ -104,9 +109,12 @@ def oscillator_storage_coefficients() -> tuple:
 
     ``finite_empc/paper_data/oscillator_storage.json`` holds the floats (hex,
     exact) fitted by ``storage_function(oscillator_model(),
-    optimal_periodic_orbit(oscillator_model(), 6))``; passing them back as
-    ``coefficients=`` skips the fit. A stored number proves nothing by
-    itself: the proof is redone on every call.
+    optimal_periodic_orbit(oscillator_model(), 6), tolerance=5e-11)``; passing
+    them back as ``coefficients=`` with ``tolerance=``
+    :data:`OSCILLATOR_STORAGE_TOLERANCE` skips the fit and proves a gap below
+    ``1e-10`` (with the default ``1e-9`` the proof stops refining earlier and
+    proves a gap below ``1e-9``). A stored number proves nothing by itself:
+    the proof is redone on every call.
     """
     import json
     from importlib import resources
@@ -394,6 +402,9 @@ def check_storage(storage: ContinuousStorage, *, max_boxes: int = 10_000_000) ->
     """
     from ..errors import CertificateError
 
+    if not math.isfinite(storage.bound):
+        raise CertificateError(f"check_storage: the storage has no proven bound (bound {storage.bound!r}: its proof "
+                               "did not complete)")
     lo, hi = (np.array(v, dtype=float) for v in storage.domain)
     G = np.hstack([storage.structure.A, storage.structure.B])
     g = dissipation_polynomial(storage.structure, storage.exponents, storage.coefficients, storage.c)

@@ -139,13 +139,14 @@ def certified_storage(run: Run, *, fit: bool = False):
     :func:`finite_empc.continuous.storage.storage_function` on the exact 6-periodic lap of
     :data:`~finite_empc.models.OSCILLATOR_REFINED_ORBIT` (inputs from the dynamics, clipped to the box; the last
     input solved exactly). ``fit=False``: the stored degree-6 ``lambda``
-    (:func:`~finite_empc.continuous.storage.oscillator_storage_coefficients`), proven again here (seconds);
+    (:func:`~finite_empc.continuous.storage.oscillator_storage_coefficients`), proven again here (seconds) with
+    ``tolerance=OSCILLATOR_STORAGE_TOLERANCE`` (a gap below ``1e-10``);
     ``fit=True`` (the run setting ``"storage_fit"``; neither the default run nor ``--certify`` sets it): fitted
     from scratch (minutes; up to 60 cutting-plane rounds), the stored coefficients if that fit ends without a
     proof (``fitted`` then False). None without CasADi.
     """
     from ..continuous import optimal_periodic_orbit, oscillator_model
-    from ..continuous.storage import oscillator_storage_coefficients, storage_function
+    from ..continuous.storage import OSCILLATOR_STORAGE_TOLERANCE, oscillator_storage_coefficients, storage_function
     from ..models import OSCILLATOR_REFINED_ORBIT
 
     m = oscillator_model()
@@ -158,14 +159,16 @@ def certified_storage(run: Run, *, fit: bool = False):
     st = None
     if fit:
         try:
-            st = storage_function(m, orbit, progress=lambda i, margin, status: run.say(f"  storage round {i}: {status}"))
+            st = storage_function(m, orbit, tolerance=OSCILLATOR_STORAGE_TOLERANCE,
+                                  progress=lambda i, margin, status: run.say(f"  storage round {i}: {status}"))
         except ImportError:  # pragma: no cover - scipy is in the refine and test extras
             st = None
         if st is None or not st.certified:
             run.say("  the fit did not complete a proof; proving the stored coefficients instead")
             fit, st = False, None
     if st is None:
-        st = storage_function(m, orbit, coefficients=oscillator_storage_coefficients())
+        st = storage_function(m, orbit, coefficients=oscillator_storage_coefficients(),
+                              tolerance=OSCILLATOR_STORAGE_TOLERANCE)
     return st.bound, st.l_star, st.gap, st.certified, st.leaves, st.seconds, fit
 
 

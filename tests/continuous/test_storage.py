@@ -11,8 +11,12 @@ pytest.importorskip("scipy")
 
 from finite_empc.continuous import ContinuousModel, oscillator_model  # noqa: E402
 from finite_empc.continuous._polybox import BoxBound, dissipation_polynomial, monomials, prove_lower_bound  # noqa: E402
-from finite_empc.continuous.storage import (check_storage, oscillator_storage_coefficients,  # noqa: E402
-                                            storage_function)
+from finite_empc.continuous.storage import (  # noqa: E402
+    OSCILLATOR_STORAGE_TOLERANCE,
+    check_storage,
+    oscillator_storage_coefficients,
+    storage_function,
+)
 from finite_empc.continuous.structure import LinearCubic  # noqa: E402
 from finite_empc.errors import CertificateError  # noqa: E402
 
@@ -96,9 +100,10 @@ def test_the_oscillator_storage_certifies_every_period():
                      [0.7263147338246081, -0.47447089680754817], [0.726314734128306, 0.47447089663220776],
                      [-0.012793631390019227, 0.9966882764549947], [-1.0, 0.522217379822787]]),
            np.array([[0.1, 0.1], [-0.1, 0.1], [0.0, 0.1], [0.1, 0.1], [-0.1, 0.1], [0.0, 0.1]]))
-    st = storage_function(m, lap, coefficients=oscillator_storage_coefficients())
-    assert st.certified and st.period == 6 and st.gap <= 1e-9
-    assert -0.20561568 < st.bound < st.l_star < -0.2056156786  # the paper's l* = -0.2056157
+    st = storage_function(m, lap, coefficients=oscillator_storage_coefficients(),
+                          tolerance=OSCILLATOR_STORAGE_TOLERANCE)
+    assert st.certified and st.period == 6 and st.gap <= 1e-10
+    assert -0.2056156788 < st.bound < st.l_star < -0.2056156786  # the paper's l* = -0.2056157
     # every certified l^p of the branch and bound (p = 1..5 of the paper run) lies above it: here p = 1
     assert check_storage(st) == st.bound
     with pytest.raises(CertificateError):
@@ -107,6 +112,15 @@ def test_the_oscillator_storage_certifies_every_period():
     bad[0] += Fraction(1, 1000)
     with pytest.raises(CertificateError):
         check_storage(dataclasses.replace(st, coefficients=tuple(bad)), max_boxes=50_000)
+
+
+def test_a_storage_without_a_complete_proof_is_refused():
+    # a lambda that cannot make g >= 0 (zero storage: g = x^3 - c < 0 below the orbit's state): no proof, no bound
+    m = scalar_model()
+    st = storage_function(m, ([[0.5]], [[0.25]]), degree=2, coefficients=[0.0, 0.0], max_boxes=2_000)
+    assert not st.certified and st.bound == -math.inf
+    with pytest.raises(CertificateError, match="no proven bound"):
+        check_storage(st)
 
 
 def test_bad_input_is_named():
