@@ -206,14 +206,16 @@ def reproduce(out, quality: str = "default", log=sys.stderr, certify: bool = Fal
         the certified discount loops, and the loops that move beyond N = 14
         (:data:`finite_empc.paper.certified.MOVING_HORIZONS`). Measured in
         session 16 on 2 cores: 25 min 24 s, peak 3.0 GB (the ``x0^3`` check
-        6.6 min of it; 20 min 53 s and 0.96 GB without it).
+        6.6 min of it; 20 min 53 s and 0.96 GB without it); session 18: 25 min
+        51 s, and peak 1.66 GB with its leaner tree nodes.
     certify_long : bool
         With ``certify``: also the certified ``l^15`` and ``l^20``
         (:data:`CERTIFY_LONG_PERIODS`) and the disputed loops that take longer
         (:data:`finite_empc.paper.certified.LONG_RUN_HORIZONS`; undiscounted
         N = 20 and 23 took 394 s and 469 s on one core in session 16, the
         whole run 32 min 40 s; in session 17, with ``l^20`` (1,034 s in the
-        run), 47 min 12 s and 5.0 GB).
+        run), 47 min 12 s and 5.0 GB, which was ``l^20``'s tree: 3.0 GB since
+        session 18).
 
     Returns
     -------
