@@ -56,17 +56,18 @@ def _shifted(plan, a: int):
 
 
 def _solve(model, x, N, d, w, entries, solver, tol, max_iter, time_limit, check_ties, tie_distance, tie_tolerance,
-           apply=1):
+           apply=1, max_nodes=100_000):
     """One MPC step's plan (a LocalSolution-like tuple) and the extra StepRecord fields of a certified solve; the tie
     margin is that of the ``apply`` inputs the step applies (p-step MPC: the whole block)."""
     if solver == "local":
         return solve_local(model, x, N, w, entries, tol, max_iter), {}
     inputs, states, value, bound, gap, certified, _, found, projection, status = solve_global(
-        model, x, N, d, entries, tol=tol, max_iter=max_iter, time_limit=time_limit)
+        model, x, N, d, entries, tol=tol, max_iter=max_iter, time_limit=time_limit, max_nodes=max_nodes)
     extra = {"gap": gap, "certified": certified, "seed": found.found_by}
     if check_ties:
         tm = first_input_margin(model, x, N, d, inputs[0] if apply == 1 else inputs[:apply], tie_distance,
-                                tie_tolerance=tie_tolerance, value=value, time_limit=time_limit, warm=found)
+                                tie_tolerance=tie_tolerance, value=value, time_limit=time_limit, max_nodes=max_nodes,
+                                warm=found)
         extra.update(margin=tm.margin, determined=tm.certified)
         if tm.alternative is not None:
             extra["alternative"] = tm.alternative
@@ -80,7 +81,7 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
                 horizons=(), spread_steps: int | None = None, l_star=None, tol: float = 1e-12,
                 max_iter: int = 3000, time_limit: float = 60.0, check_ties: bool = False, tie_distance: float = 1e-3,
                 tie_tolerance: float = 1e-6, stop_periodic: float | None = None,
-                follow_ties: int = 0) -> ContinuousClosedLoop:
+                follow_ties: int = 0, max_nodes: int = 100_000) -> ContinuousClosedLoop:
     """The MPC closed loop of the continuous system, one local solve (per seed) per MPC step.
 
     At ``t = 0, apply, 2 apply, ...`` the problem of :func:`~finite_empc.continuous.local.solve_ocp`
@@ -140,7 +141,12 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
     tol, max_iter : float, int
         IPOPT settings.
     time_limit : float
-        ``solver="global"``: per certified solve, in seconds.
+        ``solver="global"``: per certified search (the optimum's, each tie
+        margin's), in seconds.
+    max_nodes : int
+        ``solver="global"``: per certified search, its branch-and-bound node
+        limit (default 100,000). A search that stops at either limit leaves
+        its step uncertified, with the gap it reached.
     check_ties, tie_distance, tie_tolerance : bool, float, float
         ``solver="global"``: also certify each step's margin
         (:func:`~finite_empc.continuous.certify.first_input_margin` with these
@@ -201,6 +207,7 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
         raise ValueError("check_ties: tie margins are certified; pass solver='global'")
     N = check_horizon(horizon)
     steps, apply = check_horizon(steps, "steps"), check_horizon(apply, "apply")
+    max_nodes = check_horizon(max_nodes, "max_nodes")
     if apply > N:
         raise ValueError(f"apply={apply}: expected at most horizon={N}")
     if seeds is not None and not callable(seeds):
@@ -238,7 +245,7 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
             entries = [("default", s, True) for s in default_seed(model, N)]
         try:
             plan, extra = _solve(model, x, N, d, w, entries, solver, tol, max_iter, time_limit, check_ties,
-                                 tie_distance, tie_tolerance, apply)
+                                 tie_distance, tie_tolerance, apply, max_nodes)
         except InfeasibleError as e:
             raise InfeasibleError(f"closed loop step t={t}, state x={x.tolist()}: {e}") from None
         except ValueError as e:
@@ -278,7 +285,7 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
     budget, branches, unfollowed = check_count(follow_ties, "follow_ties"), [], 0
     kw = dict(horizon=N, discount=d, steps=steps, apply=apply, solver=solver, seeds=seeds, shift=shift, tol=tol,
               max_iter=max_iter, time_limit=time_limit, check_ties=check_ties, tie_distance=tie_distance,
-              tie_tolerance=tie_tolerance, stop_periodic=stop_periodic, l_star=l_star)
+              tie_tolerance=tie_tolerance, stop_periodic=stop_periodic, l_star=l_star, max_nodes=max_nodes)
     for t, start, alternative in forks:
         if alternative is None or budget == 0:
             unfollowed += 1

@@ -364,6 +364,20 @@ def test_certified_closed_loop(osc):
         closed_loop(osc, "x0^2", 4, steps=2, check_ties=True)
 
 
+def test_a_certified_loop_s_node_limit_reaches_every_search(osc):
+    from finite_empc.continuous import closed_loop
+
+    # undiscounted N = 8 from x0^1 needs 69 nodes (docs/continuous.md): one node leaves the step open
+    few = closed_loop(osc, "x0^1", 8, "undiscounted", steps=1, solver="global", check_ties=True, max_nodes=1)
+    assert not few.records[0].certified and few.records[0].gap > 1e-9 and few.records[0].candidates == 1
+    assert not few.records[0].determined  # the margin search got one node too
+    enough = closed_loop(osc, "x0^1", 8, "undiscounted", steps=1, solver="global", check_ties=True)
+    assert enough.records[0].certified and enough.records[0].determined
+    for bad in (0, 2.5, True):
+        with pytest.raises((ValueError, TypeError), match="max_nodes"):
+            closed_loop(osc, "x0^1", 8, "undiscounted", steps=1, solver="global", max_nodes=bad)
+
+
 #: A certified plan (undiscounted N = 14 closed loop, tie branch step 22) whose float states leave X by 5e-17:
 #: 24 of its 28 inputs are on a bound of U, and four states on x_1 = -1.
 _AT_BOUNDS_X = ["0x1.737fa7551247cp-1", "0x1.edf01a6a486a2p-2"]
