@@ -140,6 +140,29 @@ def test_certified_tasks_split_the_30_minute_run_from_the_long_one():
     assert extra["undiscounted"] == tuple(sorted({*MOVING_HORIZONS["undiscounted"], *LONG_RUN_HORIZONS["undiscounted"]}))
 
 
+def test_the_long_loops_searches_get_the_long_limits(monkeypatch):
+    """The claim's horizons and --certify-long's loops get LONG_TIME_LIMIT and LONG_MAX_NODES, the others the
+    defaults (undiscounted N = 29 needs 115,405 nodes in one search)."""
+    import finite_empc.continuous as continuous
+    import finite_empc.paper.certified as certified
+    from finite_empc.errors import InfeasibleError
+
+    seen = {}
+
+    def spy(model, x0, N, *args, **kw):
+        seen[N] = (kw["time_limit"], kw["max_nodes"])
+        raise InfeasibleError("spy")  # the task reports a failed loop; nothing is solved
+
+    monkeypatch.setattr(continuous, "closed_loop", spy)
+    monkeypatch.setitem(certified._WORK, "schemes", {"undiscounted": ("undiscounted", 1)})
+    monkeypatch.setitem(certified._WORK, "l_star", -0.2)
+    for N in (14, *certified.LONG_HORIZONS["undiscounted"], *certified.LONG_RUN_HORIZONS["undiscounted"]):
+        assert certified._task(("undiscounted", N)).failure == "spy"
+    assert seen.pop(14) == (certified.TIME_LIMIT, 100_000)
+    assert set(seen.values()) == {(certified.LONG_TIME_LIMIT, certified.LONG_MAX_NODES)}
+    assert certified.LONG_MAX_NODES > 115_405
+
+
 def test_certified_loops_report(tmp_path, monkeypatch):
     """``paper --certify``'s study on two short horizons: every step certified and determined, a verdict each."""
     pytest.importorskip("casadi")
@@ -173,7 +196,7 @@ def test_certified_loops_report(tmp_path, monkeypatch):
         assert r.determined_margin >= certified.TIE_TOLERANCE  # the steps without a near-tie, N = 4's too
     text = write_report(run, [study]).read_text()
     assert "Certified continuous closed loops" in text and "confirms the paper" in text
-    assert "with `--certify-long` also linear N = 6 (900 s per search)" in text
+    assert "with `--certify-long` also linear N = 6 (900 s and 400,000 nodes per search)" in text
     assert "the paper's claim (i)" in text and "none at N = 3: the optimum waits" in text
     assert "it fails at N = 4: the certified MPC leaves x0^1" in text and "; stays at x0^1 |" in text
     rows = list(csv.DictReader(open(tmp_path / "tp_aap_certified.csv")))

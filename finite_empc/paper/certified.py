@@ -95,6 +95,9 @@ TIME_LIMIT = 60.0
 #: margin 740 s for its two half-boxes; N = 21: 34 s and 183 s; N = 15: 7 s and 15 s; session 11, node LPs
 #: warm-started: the whole loops N = 15, 21, 27 in 8, 36, 166 s).
 LONG_TIME_LIMIT = 900.0
+#: Nodes per certified search at those horizons (elsewhere closed_loop's default, 100,000). Measured (session 19):
+#: undiscounted N = 29's step 6 needs 115,405 nodes (515 s); with 100,000 it stopped at gap 6.5e-3 (sessions 18, 19).
+LONG_MAX_NODES = 400_000
 #: Fig. 'ss': the initial states whose printed loop (undiscounted, N = 27) is checked against the certified MPC, each
 #: with the number of its inputs checked (None: up to its cycle). From x0^2 the paper's loop is trapped in a
 #: 6-periodic orbit around x0^1 (the grid and local loops reach the optimal orbit). Measured in a --certify run
@@ -139,11 +142,13 @@ def _task(task):
     disc, apply = _WORK["schemes"][name]
     t = time.perf_counter()
     model = oscillator_model()
-    limit = LONG_TIME_LIMIT if N in (*LONG_HORIZONS.get(name, ()), *LONG_RUN_HORIZONS.get(name, ())) else TIME_LIMIT
+    long = N in (*LONG_HORIZONS.get(name, ()), *LONG_RUN_HORIZONS.get(name, ()))
+    limit, nodes = (LONG_TIME_LIMIT, LONG_MAX_NODES) if long else (TIME_LIMIT, 100_000)
     try:
         cl = closed_loop(model, "x0^1", N, disc, CERTIFY_STEPS, apply=apply, solver="global",
                          check_ties=True, tie_distance=TIE_DISTANCE, tie_tolerance=TIE_TOLERANCE, stop_periodic=1e-10,
-                         time_limit=limit, l_star=_WORK["l_star"], shift=True, follow_ties=FOLLOW_TIES)
+                         time_limit=limit, max_nodes=nodes, l_star=_WORK["l_star"], shift=True,
+                         follow_ties=FOLLOW_TIES)
     except InfeasibleError as e:  # one loop that cannot be certified must not end the study
         nan = float("nan")
         return CertifiedLoop(nan, nan, None, (), False, 0, None, time.perf_counter() - t, (nan, nan, 0, False, ()),
@@ -404,11 +409,13 @@ def certified_section(f: CertifiedStudy) -> tuple:
         f"any, are not searched for); J^tr agrees with the paper when within {PAPER_PRECISION:g} "
         f"relative, its printed precision). Beyond N = {CERTIFY_HORIZONS.stop - 1}: the paper's claim (i), "
         + ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in LONG_HORIZONS.items())
-        + f" (the searches get {LONG_TIME_LIMIT:.0f} s instead of {TIME_LIMIT:.0f} s)"
+        + f" (the searches get {LONG_TIME_LIMIT:.0f} s and {LONG_MAX_NODES:,} nodes instead of {TIME_LIMIT:.0f} s "
+          "and 100,000)"
         + ("" if not moving else "; loops that move, " + ", ".join(
             f"{name} N = {spans(Ns)}" for name, Ns in moving.items()))
         + ("" if not long_run else "; with `--certify-long` also " + ", ".join(
-            f"{name} N = {spans(Ns)}" for name, Ns in long_run.items()) + f" ({LONG_TIME_LIMIT:.0f} s per search)")
+            f"{name} N = {spans(Ns)}" for name, Ns in long_run.items())
+            + f" ({LONG_TIME_LIMIT:.0f} s and {LONG_MAX_NODES:,} nodes per search)")
         + f". {CERTIFY_STEPS} steps from x0^1 "
         "(or until "
         f"periodic to 1e-10, then the cycle), J^tr against the certified l* = {f.l_star:.10f} (bound "
