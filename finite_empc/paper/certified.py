@@ -75,8 +75,10 @@ MOVING_HORIZONS = {"linear": (15, 16), "pstep": tuple(range(15, 21)), "undiscoun
 #: undiscounted N = 20 in 766 s (a complete tie tree of 7 branches), N = 23 in 1137 s (one near-tie, 2 distinct J^tr
 #: 2e-7 apart); both confirm the refined local loop, not the paper. Session 16 (tie margins from the optimum's tree):
 #: 394 s and 469 s, the same tie trees; the --certify-long run 32 min 40 s (session 17, with l^20: 443 s and 540 s,
-#: the run 47 min 12 s).
-LONG_RUN_HORIZONS = {"undiscounted": (20, 23)}
+#: the run 47 min 12 s). Session 19: undiscounted N = 29 in 4,059 s on one core (the other busy most of the time), with
+#: LONG_MAX_NODES (its step 6 needs 115,405 nodes, 515 s; every other search under 300 s): every step and the one
+#: tie branch certified, J^tr 2.675823753 and 2.675823968, our refined local loop's, not the paper's 2.639058.
+LONG_RUN_HORIZONS = {"undiscounted": (20, 23, 29)}
 #: The paper's J^tr agrees with a certified one within this, relative (it prints 4 significant digits).
 PAPER_PRECISION = 5e-4
 #: Closed-loop steps (J^tr needs T <= 30; the loop stops early once periodic).
