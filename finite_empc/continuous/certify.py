@@ -44,6 +44,8 @@ __all__ = ["check_limits", "first_input_margin", "TieMargin", "first_input_cost"
 TOL = 1e-9
 #: Default time limit of one certified solve, in seconds.
 DEFAULT_TIME_LIMIT = 60.0
+#: Default node limit of one certified search.
+DEFAULT_MAX_NODES = 100_000
 #: Margins tried by the projection into ``X`` (see the module docstring).
 PROJECTION_MARGINS = (2e-10, 1e-9, 1e-8, 1e-7)
 #: The nudge tried first moves violated states this far inside ``X``.
@@ -200,7 +202,7 @@ def check_limits(time_limit, gap_abs, gap_rel) -> None:
 
 
 def solve_global(model, x, N, discount, entries, *, tol, max_iter, gap_abs=TOL, gap_rel=TOL,
-                 time_limit=DEFAULT_TIME_LIMIT, max_nodes=100_000):
+                 time_limit=DEFAULT_TIME_LIMIT, max_nodes=DEFAULT_MAX_NODES):
     """The certified solve: ``(inputs, states, value, bound, gap, certified, certificate, search, projection, status)``."""
     require_structure(model)
     check_limits(time_limit, gap_abs, gap_rel)
@@ -272,7 +274,7 @@ class TieMargin(NamedTuple):
 
 
 def first_input_margin(model, x0, horizon, discount, reference, distance, *, tie_tolerance=1e-6, seeds=None,
-                       tol=1e-12, max_iter=3000, time_limit=DEFAULT_TIME_LIMIT, max_nodes=100_000,
+                       tol=1e-12, max_iter=3000, time_limit=DEFAULT_TIME_LIMIT, max_nodes=DEFAULT_MAX_NODES,
                        value=None, warm=None) -> TieMargin:
     """The certified least cost of plans whose first input is ``distance`` away from ``reference``, minus the optimum.
 
@@ -366,7 +368,7 @@ class FirstInputCost(NamedTuple):
 
 
 def first_input_cost(model, x0, horizon, discount, first, *, value, tie_tolerance=1e-6, seeds=(),
-                     time_limit=DEFAULT_TIME_LIMIT, max_nodes=100_000, warm=None) -> FirstInputCost:
+                     time_limit=DEFAULT_TIME_LIMIT, max_nodes=DEFAULT_MAX_NODES, warm=None) -> FirstInputCost:
     """Whether a plan that starts with ``first`` is tied with the certified optimum ``value``.
 
     The certified search of :func:`first_input_margin` with the first input

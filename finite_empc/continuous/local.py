@@ -59,7 +59,7 @@ from ._nlp import (
     solve_local,
 )
 from ._nlp import weights as _weights
-from .certify import DEFAULT_TIME_LIMIT, TOL, solve_global
+from .certify import DEFAULT_MAX_NODES, DEFAULT_TIME_LIMIT, TOL, solve_global
 from .model import ContinuousModel
 
 __all__ = ["Plan", "solve_ocp", "clear_cache", "SEED_TIE", "VIOLATION_LIMIT"]
@@ -133,7 +133,7 @@ class Plan:
 
 def solve_ocp(model: ContinuousModel, x0, horizon: int, discount="linear", *, solver: str = "local", seeds=None,
               tol: float = 1e-12, max_iter: int = 3000, gap_abs: float = TOL, gap_rel: float = TOL,
-              time_limit: float = DEFAULT_TIME_LIMIT, max_nodes: int = 100_000) -> Plan:
+              time_limit: float = DEFAULT_TIME_LIMIT, max_nodes: int = DEFAULT_MAX_NODES) -> Plan:
     """Solve the continuous horizon-``N`` problem locally (multiple shooting, IPOPT, exact derivatives).
 
     ``min_u J_N^w(x0, u) = sum_{k=0}^{N-1} w_N(k) l(x_u(k, x0), u(k))`` (eq.

@@ -41,7 +41,7 @@ from ._nlp import (
 )
 from ._cycles import repeat
 from ._seeds import GridSeeds, check_grid, grid_seeds, needed_horizon
-from .certify import first_input_margin, solve_global
+from .certify import DEFAULT_MAX_NODES, first_input_margin, solve_global
 from .model import ContinuousModel
 from .results import ContinuousClosedLoop, StepRecord, l_star_reference
 
@@ -56,7 +56,7 @@ def _shifted(plan, a: int):
 
 
 def _solve(model, x, N, d, w, entries, solver, tol, max_iter, time_limit, check_ties, tie_distance, tie_tolerance,
-           apply=1, max_nodes=100_000):
+           apply=1, max_nodes=DEFAULT_MAX_NODES):
     """One MPC step's plan (a LocalSolution-like tuple) and the extra StepRecord fields of a certified solve; the tie
     margin is that of the ``apply`` inputs the step applies (p-step MPC: the whole block)."""
     if solver == "local":
@@ -81,7 +81,7 @@ def closed_loop(model: ContinuousModel, x0, horizon: int, discount="linear", ste
                 horizons=(), spread_steps: int | None = None, l_star=None, tol: float = 1e-12,
                 max_iter: int = 3000, time_limit: float = 60.0, check_ties: bool = False, tie_distance: float = 1e-3,
                 tie_tolerance: float = 1e-6, stop_periodic: float | None = None,
-                follow_ties: int = 0, max_nodes: int = 100_000) -> ContinuousClosedLoop:
+                follow_ties: int = 0, max_nodes: int = DEFAULT_MAX_NODES) -> ContinuousClosedLoop:
     """The MPC closed loop of the continuous system, one local solve (per seed) per MPC step.
 
     At ``t = 0, apply, 2 apply, ...`` the problem of :func:`~finite_empc.continuous.local.solve_ocp`

@@ -140,12 +140,13 @@ class CertifiedLoop(NamedTuple):
 def _task(task):
     name, N = task
     from ..continuous import closed_loop, oscillator_model
+    from ..continuous.certify import DEFAULT_MAX_NODES
 
     disc, apply = _WORK["schemes"][name]
     t = time.perf_counter()
     model = oscillator_model()
     long = N in (*LONG_HORIZONS.get(name, ()), *LONG_RUN_HORIZONS.get(name, ()))
-    limit, nodes = (LONG_TIME_LIMIT, LONG_MAX_NODES) if long else (TIME_LIMIT, 100_000)
+    limit, nodes = (LONG_TIME_LIMIT, LONG_MAX_NODES) if long else (TIME_LIMIT, DEFAULT_MAX_NODES)
     try:
         cl = closed_loop(model, "x0^1", N, disc, CERTIFY_STEPS, apply=apply, solver="global",
                          check_ties=True, tie_distance=TIE_DISTANCE, tie_tolerance=TIE_TOLERANCE, stop_periodic=1e-10,
@@ -314,6 +315,7 @@ def _claimed(N: int) -> bool:
 
 def certified_section(f: CertifiedStudy) -> tuple:
     """``(differences, markdown)``: the certified closed loops (``paper --certify``) against Figs. 'tp' and 'aap'."""
+    from ..continuous.certify import DEFAULT_MAX_NODES
 
     lines, diffs = [], []
     long_run = {name: [N for N in Ns if (name, N) in f.results] for name, Ns in LONG_RUN_HORIZONS.items()}
@@ -412,7 +414,7 @@ def certified_section(f: CertifiedStudy) -> tuple:
         f"relative, its printed precision). Beyond N = {CERTIFY_HORIZONS.stop - 1}: the paper's claim (i), "
         + ", ".join(f"{name} N = {spans(Ns)}" for name, Ns in LONG_HORIZONS.items())
         + f" (the searches get {LONG_TIME_LIMIT:.0f} s and {LONG_MAX_NODES:,} nodes instead of {TIME_LIMIT:.0f} s "
-          "and 100,000)"
+          f"and {DEFAULT_MAX_NODES:,})"
         + ("" if not moving else "; loops that move, " + ", ".join(
             f"{name} N = {spans(Ns)}" for name, Ns in moving.items()))
         + ("" if not long_run else "; with `--certify-long` also " + ", ".join(
