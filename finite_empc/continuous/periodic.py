@@ -25,7 +25,7 @@ from ..orbits import optimal_orbit
 from ._bnb import search
 from ._nlp import SEED_TIE, VIOLATION_LIMIT, check_model, check_solver, flat_escape, flat_stages, ipopt, nlp
 from ._seeds import check_grid, orbit_lap
-from .certify import check_limits, round_down, round_up
+from .certify import DEFAULT_MAX_NODES, check_limits, round_down, round_up
 from .model import ContinuousModel
 from .structure import require_structure
 
@@ -119,7 +119,7 @@ def _orbit_seeds(model, p, seeds):
 def optimal_periodic_orbit(model: ContinuousModel, period: int, *, solver: str = "local", seeds=None, grid=None,
                            orbit=None, tol: float = 1e-12, max_iter: int = 3000, gap_abs: float = 1e-9,
                            gap_rel: float = 1e-9, time_limit: float = 60.0,
-                           max_nodes: int = 100_000) -> PeriodicOrbit:
+                           max_nodes: int = DEFAULT_MAX_NODES) -> PeriodicOrbit:
     """A locally optimal ``p``-periodic orbit of the continuous system (IPOPT from each seed).
 
     ``min (1/p) sum_{k<p} l(x_k, u_k)`` subject to ``x_{(k+1) mod p} = f(x_k,
